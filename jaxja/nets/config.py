@@ -1,0 +1,49 @@
+"""Network hyper-parameters (paper, appendix A defaults), validated before anything compiles."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from jaxja.nets.conv import CONV_IMPLS
+
+
+@dataclasses.dataclass(frozen=True)
+class NetConfig:
+    conv_filters: int = 64
+    num_heads: int = 4
+    head_dim: int = 16
+    basis_depth: int = 8
+    scalar_fc: int = 5
+    lstm_size: int = 64
+    fc_sizes: tuple[int, ...] = (64, 64)
+    num_actions: int = 7
+    conv_impl: str = "patches"
+
+    @property
+    def attention_dim(self) -> int:
+        return self.num_heads * self.head_dim
+
+    def validate(self) -> NetConfig:
+        """Raise ValueError naming the first bad field and its allowed range; return self."""
+        for name in ("conv_filters", "num_heads", "head_dim", "scalar_fc", "lstm_size"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"NetConfig.{name} must be an integer >= 1, got {value!r}")
+        d = self.basis_depth
+        if not isinstance(d, int) or isinstance(d, bool) or d < 4 or d % 4 != 0:
+            raise ValueError(f"NetConfig.basis_depth must be a multiple of 4 and >= 4, got {d!r}")
+        n = self.num_actions
+        if not isinstance(n, int) or isinstance(n, bool) or n < 2:
+            raise ValueError(f"NetConfig.num_actions must be an integer >= 2, got {n!r}")
+        sizes = self.fc_sizes
+        if not isinstance(sizes, tuple) or not all(
+            isinstance(s, int) and not isinstance(s, bool) and s >= 1 for s in sizes
+        ):
+            raise ValueError(
+                f"NetConfig.fc_sizes must be a tuple of integers >= 1 (may be empty), got {sizes!r}"
+            )
+        if self.conv_impl not in CONV_IMPLS:
+            raise ValueError(
+                f"NetConfig.conv_impl must be one of {CONV_IMPLS}, got {self.conv_impl!r}"
+            )
+        return self

@@ -1,0 +1,44 @@
+"""Reads and writes of single cells and single agents, in one place so the formulation can be
+chosen by measurement: on XLA:CPU under vmap a gather of one cell costs ~10 ns an env and a
+scatter ~70 ns, while a one-hot compare-and-select costs 130-180 ns (bench/ has the figures);
+for several cells at once (layouts) the select wins over a multi-index scatter.
+"""
+
+import jax
+import jax.numpy as jnp
+
+
+def onehot(index: jax.Array, n: int) -> jax.Array:
+    return jnp.arange(n, dtype=jnp.int32) == index
+
+
+def read(table: jax.Array, index: jax.Array) -> jax.Array:
+    """table[index] along the leading axis (cells [N, 3], agents [A, ...])."""
+    return table[index]
+
+
+def write(table: jax.Array, index: jax.Array, value: jax.Array) -> jax.Array:
+    """table.at[index].set(value)."""
+    return table.at[index].set(jnp.asarray(value, table.dtype))
+
+
+def write_many(table: jax.Array, indices: jax.Array, values: jax.Array,
+               keep: jax.Array) -> jax.Array:
+    """Write values[i] at indices[i] where keep[i] (distinct indices), as one select."""
+    match = (indices[:, None] == jnp.arange(table.shape[0])[None, :]) & keep[:, None]  # [n, N]
+    hit = match.any(0)
+    picked = jnp.where(match[..., None], values[:, None, :], 0).sum(0).astype(table.dtype)
+    return jnp.where(hit[:, None], picked, table)
+
+
+def first_true(mask: jax.Array, n: int) -> jax.Array:
+    """Indices of the first n True entries of a bool vector, in order (0 where missing):
+    jnp.nonzero(size=n) without its gather."""
+    scores = jnp.where(mask, mask.shape[0] - jnp.arange(mask.shape[0]), 0)
+
+    def take(s, _):
+        i = jnp.argmax(s).astype(jnp.int32)
+        found = jnp.max(s) > 0
+        return jnp.where(jnp.arange(s.shape[0]) == i, 0, s), jnp.where(found, i, 0)
+
+    return jax.lax.scan(take, scores, None, length=n)[1]

@@ -1,0 +1,91 @@
+"""Meetup: agents choose one of K landmarks together and gather next to it.
+
+Per-agent reward: last step's distance to the selected landmark minus this step's, where the
+selected landmark is the one with the least summed Manhattan distance (ties: lowest index),
+re-selected every step. When every agent is next to the same landmark (summed distance equals
+the number of agents), all get +1 and the episode ends.
+"""
+
+import dataclasses
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxja_envs import cells, rng
+from jaxja_envs import constants as C
+from jaxja_envs.engine import MultiGridEnv, check_range
+
+LANDMARK = np.array([C.DOOR, C.RED, C.DOOR_LOCKED], np.uint8)
+CLUTTER = np.array([C.WALL, C.GREY, 0], np.uint8)
+_FAR = 1 << 20  # distance of a missing landmark (a reset_to layout with fewer than K)
+
+
+class MeetupState(NamedTuple):
+    landmark_pos: jax.Array  # int32[K, 2] (x, y), env order (decides argmin ties)
+    landmark_valid: jax.Array  # bool[K]
+    past_dist: jax.Array  # int32[A]: last step's distance to the selected landmark
+    target: jax.Array  # int32: the selected landmark
+
+
+@dataclasses.dataclass(frozen=True)
+class Meetup(MultiGridEnv):
+    size: int = 12
+    num_agents: int = 3
+    max_steps: int = 250
+    num_landmarks: int = 3
+    num_clutter: int = 0
+    exits: bool = False
+
+    event_names = ("meetings",)
+
+    def validate(self) -> None:
+        check_range("num_landmarks", self.num_landmarks, 1)
+        check_range("num_clutter", self.num_clutter, 0)
+        super().validate()
+
+    def num_objects(self) -> int:
+        return self.num_landmarks + self.num_clutter
+
+    def _layout(self, seed):
+        objects = np.concatenate([np.tile(LANDMARK, (self.num_landmarks, 1)),
+                                  np.tile(CLUTTER, (self.num_clutter, 1))])
+        return self.place(seed, objects)
+
+    def _distances(self, env: MeetupState, agent_pos: jax.Array):
+        dist = jnp.abs(agent_pos[:, None, :] - env.landmark_pos[None, :, :]).sum(-1)  # [A, K]
+        dist = jnp.where(env.landmark_valid[None, :], dist, _FAR)
+        target = jnp.argmin(dist.sum(0)).astype(jnp.int32)
+        return dist[:, target], target
+
+    def _init_env(self, seed, state):
+        grid = state.grid
+        is_landmark = jnp.all(grid == jnp.asarray(LANDMARK), -1).reshape(-1)
+        idx = cells.first_true(is_landmark, self.num_landmarks)
+        valid = jnp.arange(self.num_landmarks) < is_landmark.sum()
+        pos = jnp.stack([idx % self.width, idx // self.width], -1).astype(jnp.int32)
+        env = MeetupState(pos, valid, jnp.zeros((self.num_agents,), jnp.int32), jnp.int32(0))
+        dist, target = self._distances(env, state.agent_pos)
+        return env._replace(past_dist=dist, target=target)
+
+    def reset(self, key):
+        # reset_to reads landmarks in row-major order; a fresh episode shuffles them so that
+        # argmin ties go to a random landmark, as with the original's placement order.
+        key, perm_key = jax.random.split(key)
+        obs, state = super().reset(key)
+        env = state.env
+        perm = rng.permutation(rng.seed_from_key(perm_key), 0, self.num_landmarks)
+        env = env._replace(landmark_pos=env.landmark_pos[perm],
+                           landmark_valid=env.landmark_valid[perm])
+        dist, target = self._distances(env, state.agent_pos)
+        return obs, state._replace(env=env._replace(past_dist=dist, target=target))
+
+    def _end_step(self, seed, state, reward, counts):
+        env = state.env
+        dist, target = self._distances(env, state.agent_pos)
+        met = dist.sum() == self.num_agents
+        reward = reward + (env.past_dist - dist).astype(jnp.float32) + met.astype(jnp.float32)
+        counts = {**counts, "meetings": counts["meetings"] + met}
+        state = state._replace(env=env._replace(past_dist=dist, target=target))
+        return state, reward, met, counts
