@@ -228,16 +228,22 @@ class _ActorCritic(nn.Module):
         lead = () if num_agents is None else (num_agents,)
         return (_zeros_state(cfg, batch_size, lead), _zeros_state(cfg, batch_size, lead))
 
-    @nn.compact
-    def __call__(self, carry: Carry, obs: Any, starts: jax.Array) -> tuple[Carry, Outputs]:
+    def setup(self) -> None:
         cfg = self.cfg.validate()
+        self.actor = self.tower(cfg, cfg.num_actions, _POLICY_INIT)
+        self.critic = self.tower(cfg, 1, _VALUE_INIT)
+
+    def __call__(self, carry: Carry, obs: Any, starts: jax.Array) -> tuple[Carry, Outputs]:
         starts = jnp.asarray(starts, bool)
         actor_state, critic_state = carry
-        actor = self.tower(cfg, cfg.num_actions, _POLICY_INIT, name="actor")
-        actor_state, logits, attention = actor(actor_state, obs, starts)
-        critic = self.tower(cfg, 1, _VALUE_INIT, name="critic")
-        critic_state, value, _ = critic(critic_state, obs, starts)
+        actor_state, logits, attention = self.actor(actor_state, obs, starts)
+        critic_state, value, _ = self.critic(critic_state, obs, starts)
         return (actor_state, critic_state), (logits, value[..., 0], attention)
+
+    def value(self, carry: Carry, obs: Any, starts: jax.Array) -> jax.Array:
+        """The value net alone, [T, B] (bootstrapping a time-out from its final observation)."""
+        _, value, _ = self.critic(carry[1], obs, jnp.asarray(starts, bool))
+        return value[..., 0]
 
 
 class AttentionActorCritic(_ActorCritic):

@@ -1,0 +1,74 @@
+"""Pictures of where agents attend: an evaluation episode with each agent's attention map drawn
+over the grid (the paper's Figure 4), mutually attended cells outlined."""
+
+from __future__ import annotations
+
+import pathlib
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxja.agents_io import agent_major
+from jaxja_envs.render import overlay_heatmaps, render_image, write_gif
+
+
+def greedy_episode(env: Any, agents: Any, params: Any, key: jax.Array, steps: int | None = None):
+    """Images uint8[T, H, W, 3], maps float[T, A, H, W] and alive bool[T] of one greedy
+    episode (one env), T = steps or the env's max_steps."""
+    steps = steps or env.max_steps
+
+    @jax.jit
+    def run(params, key):
+        k0, key = jax.random.split(key)
+        obs, state = env.reset(k0)
+        obs = jax.tree.map(lambda x: x[None], obs)
+        state = jax.tree.map(lambda x: x[None], state)
+        carry = agents.initial_carry(1)
+
+        def step(c, _):
+            obs, state, carry, starts, alive, key = c
+            key, k = jax.random.split(key)
+            carry, actions, maps = agents.act_greedy(params, carry, agent_major(obs), starts)
+            nxt, state, _, done, _ = jax.vmap(env.step)(k[None], state, actions.T)
+            out = (obs.image[0, 0], maps[:, 0], alive)
+            return (nxt, state, carry, jnp.zeros_like(starts), alive & ~done[0], key), out
+
+        init = (obs, state, carry, jnp.ones((1,), bool), jnp.bool_(True), key)
+        return jax.lax.scan(step, init, None, length=steps)[1]
+
+    images, maps, alive = jax.device_get(run(params, key))
+    return np.asarray(images), np.asarray(maps), np.asarray(alive)
+
+
+def attention_frames(images: np.ndarray, maps: np.ndarray, alive: np.ndarray,
+                     tile: int = 24) -> list[np.ndarray]:
+    frames = []
+    for img, m, a in zip(images, maps, alive, strict=True):
+        if not a:
+            break
+        frames.append(overlay_heatmaps(render_image(img, tile), m, mutual=True))
+    return frames
+
+
+def write_attention(env: Any, agents: Any, params: Any, key: jax.Array, out: pathlib.Path,
+                    tile: int = 24, steps: int | None = None, overwrite: bool = False) -> Path:
+    """A GIF (out ends with .gif) or a PNG of a middle frame (.png) of a greedy episode."""
+    if not agents.has_attention:
+        raise ValueError("this run's agents have no attention (method ippo or maddpg); "
+                         "train with --method attention or ja")
+    images, maps, alive = greedy_episode(env, agents, params, key, steps)
+    frames = attention_frames(images, maps, alive, tile)
+    out = pathlib.Path(out)
+    if out.suffix.lower() == ".gif":
+        return write_gif(frames, out, fps=4, overwrite=overwrite)
+    if out.exists() and not overwrite:
+        raise FileExistsError(f"{out} exists; pass overwrite=True (--overwrite) to replace it")
+    import imageio.v3 as iio
+
+    iio.imwrite(out, frames[len(frames) // 2])
+    return out
+
+
+Path = pathlib.Path

@@ -1,0 +1,175 @@
+"""`jaxja`: train, evaluate and draw attention from the command line.
+
+    jaxja train --env Meetup --method ja --seeds 5 --total-steps 200000 --out runs/meetup-ja
+    jaxja eval --run runs/meetup-ja --env Meetup-MultiTarget --episodes 30
+    jaxja attention --run runs/meetup-ja --out attention.gif
+    jaxja plot --runs runs/meetup-ippo runs/meetup-ja --out compare.png
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import sys
+from typing import Any
+
+from jaxja.config import METHODS, PRESETS, preset
+
+# train flags that map onto TrainConfig fields (flag name -> field, type)
+_FIELDS = {"total_steps": int, "num_envs": int, "rollout_len": int, "num_epochs": int,
+           "num_minibatches": int, "lr": float, "gamma": float, "gae_lambda": float,
+           "clip_eps": float, "ent_coef": float, "vf_coef": float, "max_grad_norm": float,
+           "beta_max": float, "beta_warmup_steps": int, "eval_every": int,
+           "eval_episodes": int, "divergence": str, "aggregation": str}
+
+
+def _value(text: str) -> Any:
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
+def _env_args(pairs: list[str]) -> dict[str, Any]:
+    out = {}
+    for p in pairs:
+        if "=" not in p:
+            raise ValueError(f"--env-arg {p!r}: expected key=value, e.g. size=8")
+        k, v = p.split("=", 1)
+        v = _value(v)
+        out[k] = tuple(v) if isinstance(v, list) else v
+    return out
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="jaxja", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="command", required=True)
+
+    t = sub.add_parser("train", help="train agents; writes config.json, metrics.csv, "
+                                     "curves.png, attention.png and checkpoints")
+    t.add_argument("--env", default="Meetup", help="any registered env name")
+    t.add_argument("--method", default="ja", help=f"one of {', '.join(METHODS)}")
+    t.add_argument("--preset", default="small", help=f"one of {', '.join(PRESETS)} "
+                   "(default small: a 6x6 grid and a small network, minutes on 2 cores; "
+                   "paper: the paper's sizes)")
+    t.add_argument("--seeds", type=int, default=1, help="seeds run as one vmapped program")
+    t.add_argument("--seed", type=int, default=0, help="first seed")
+    t.add_argument("--out", required=True, help="run directory")
+    t.add_argument("--resume", action="store_true", help="continue the run in --out")
+    t.add_argument("--overwrite", action="store_true", help="replace an existing --out")
+    t.add_argument("--env-arg", action="append", default=[], metavar="KEY=VALUE",
+                   help="env setting override, e.g. --env-arg size=8 (repeatable)")
+    t.add_argument("--no-progress", action="store_true")
+    t.add_argument("--no-attention", action="store_true", help="skip attention.png")
+    for name, typ in _FIELDS.items():
+        t.add_argument("--" + name.replace("_", "-"), type=typ, default=None)
+
+    e = sub.add_parser("eval", help="greedy evaluation of a trained run on any env")
+    e.add_argument("--run", required=True)
+    e.add_argument("--env", default=None, help="registered env name (default: the run's)")
+    e.add_argument("--env-arg", action="append", default=[], metavar="KEY=VALUE")
+    e.add_argument("--episodes", type=int, default=30)
+    e.add_argument("--json", default=None, help="output path (default RUN/eval-ENV.json)")
+
+    a = sub.add_parser("attention", help="an evaluation episode with attention drawn over it")
+    a.add_argument("--run", required=True)
+    a.add_argument("--out", required=True, help="FILE.gif or FILE.png")
+    a.add_argument("--seed", type=int, default=0, help="which seed's agents (index)")
+    a.add_argument("--steps", type=int, default=None)
+    a.add_argument("--tile", type=int, default=24)
+    a.add_argument("--overwrite", action="store_true")
+
+    pl = sub.add_parser("plot", help="compare runs on one figure (mean and std over seeds)")
+    pl.add_argument("--runs", nargs="+", required=True)
+    pl.add_argument("--out", required=True)
+    return p
+
+
+def _train(args: argparse.Namespace) -> None:
+    from jaxja.runner import Run
+
+    overrides = {k: getattr(args, k) for k in _FIELDS if getattr(args, k) is not None}
+    env_overrides = _env_args(args.env_arg)
+    if args.resume:
+        config = None
+    else:
+        base = PRESETS.get(args.preset)
+        if base is None:
+            raise ValueError(f"unknown preset {args.preset!r}: allowed {', '.join(PRESETS)}")
+        merged = {**dict(base.get("env_overrides", ())), **env_overrides}
+        config = preset(args.preset, env=args.env, method=args.method,
+                        env_overrides=merged, **overrides)
+    run = Run(config if config is not None else preset("tiny"), args.out,
+              num_seeds=args.seeds, seed=args.seed, resume=args.resume,
+              overwrite=args.overwrite, progress=not args.no_progress)
+    state = run.train()
+    print(f"wrote {run.out / 'metrics.csv'} and {run.out / 'curves.png'}")
+    if not args.no_attention and run.learner.agents.has_attention:
+        import jax
+
+        from jaxja.attention_viz import write_attention
+        from jaxja.evaluate_run import seed_params
+
+        path = write_attention(run.learner.env, run.learner.agents, seed_params(run, state, 0),
+                               jax.random.PRNGKey(0), run.out / "attention.png",
+                               overwrite=True)
+        print(f"wrote {path}")
+
+
+def _eval(args: argparse.Namespace) -> None:
+    from jaxja.evaluate_run import evaluate_run
+
+    result = evaluate_run(args.run, args.env, args.episodes, _env_args(args.env_arg))
+    path = pathlib.Path(args.json) if args.json else (
+        pathlib.Path(args.run) / f"eval-{result['env']}.json")
+    path.write_text(json.dumps(result, indent=2))
+    for k, v in result["mean"].items():
+        print(f"{k:24s} {v: .4f}  (std over seeds {result['std'][k]:.4f})")
+    print(f"wrote {path}")
+
+
+def _attention(args: argparse.Namespace) -> None:
+    import jax
+
+    from jaxja.attention_viz import write_attention
+    from jaxja.evaluate_run import load_run, seed_params
+
+    run, state = load_run(args.run)
+    if not 0 <= args.seed < run.num_seeds:
+        raise ValueError(f"--seed {args.seed}: the run has seeds 0..{run.num_seeds - 1}")
+    path = write_attention(run.learner.env, run.learner.agents, seed_params(run, state, args.seed),
+                           jax.random.PRNGKey(args.seed), pathlib.Path(args.out), args.tile,
+                           args.steps, args.overwrite)
+    print(f"wrote {path}")
+
+
+def _plot(args: argparse.Namespace) -> None:
+    from jaxja.plots import plot_runs, read_metrics
+
+    runs = {}
+    for r in args.runs:
+        cfg = json.loads((pathlib.Path(r) / "config.json").read_text())
+        runs[f"{cfg['method']} ({pathlib.Path(r).name})"] = read_metrics(
+            pathlib.Path(r) / "metrics.csv")
+    plot_runs(runs, pathlib.Path(args.out))
+    print(f"wrote {args.out}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        {"train": _train, "eval": _eval, "attention": _attention, "plot": _plot}[
+            args.command](args)
+    except (ValueError, TypeError, FileExistsError, FileNotFoundError) as err:
+        print(f"jaxja {args.command}: error: {err}", file=sys.stderr)
+        return 2
+    except RuntimeError as err:  # RunDirError, NonFiniteLossError
+        print(f"jaxja {args.command}: error: {err}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

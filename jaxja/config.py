@@ -1,0 +1,173 @@
+"""The training configuration: one typed, frozen dataclass, presets, and checks that run before
+anything compiles."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from typing import Any
+
+import jaxja_envs
+from jaxja.nets.config import NetConfig
+
+METHODS = ("ippo", "attention", "ja", "maddpg")
+DIVERGENCES = ("jsd", "kl", "clipped_jsd")
+AGGREGATIONS = ("shared", "per_agent")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """Every setting of a run. Steps are env steps per seed (one step of every agent)."""
+
+    env: str = "Meetup"
+    env_overrides: tuple[tuple[str, Any], ...] = ()
+    method: str = "ja"
+    total_steps: int = 200_000
+    num_envs: int = 32
+    rollout_len: int = 64
+    # PPO
+    num_epochs: int = 4
+    num_minibatches: int = 4
+    lr: float = 1e-4
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_eps: float = 0.2
+    vf_coef: float = 0.5
+    ent_coef: float = 0.01
+    max_grad_norm: float = 0.5
+    # joint-attention bonus
+    beta_max: float = 1e-2
+    beta_warmup_steps: int = 200_000
+    divergence: str = "jsd"
+    aggregation: str = "shared"
+    clip_threshold: float = 0.1
+    # evaluation
+    eval_every: int = 20_000
+    eval_episodes: int = 10
+    # MADDPG (the paper's settings; see jaxja/maddpg.py)
+    maddpg_lr: float = 1e-2
+    maddpg_buffer_episodes: int = 1024
+    maddpg_batch_size: int = 1024
+    maddpg_train_every: int = 100
+    maddpg_tau: float = 0.01  # target = (1 - tau) target + tau online: the paper's 0.99 Polyak
+    maddpg_gumbel_temperature: float = 1.0
+    net: NetConfig = NetConfig()
+
+    # ----- derived sizes -------------------------------------------------------------------
+    @property
+    def steps_per_update(self) -> int:
+        return self.num_envs * self.rollout_len
+
+    @property
+    def updates_per_chunk(self) -> int:
+        return max(1, self.eval_every // self.steps_per_update)
+
+    @property
+    def steps_per_chunk(self) -> int:
+        return self.updates_per_chunk * self.steps_per_update
+
+    @property
+    def num_chunks(self) -> int:
+        return max(1, -(-self.total_steps // self.steps_per_chunk))
+
+    def make_env(self) -> Any:
+        return jaxja_envs.make(self.env, **dict(self.env_overrides))
+
+    # ----- checks --------------------------------------------------------------------------
+    def validate(self) -> TrainConfig:
+        """Raise ValueError naming the setting and what is allowed; return self."""
+        if self.method not in METHODS:
+            raise ValueError(f"method={self.method!r}: allowed {', '.join(METHODS)}")
+        if self.divergence not in DIVERGENCES:
+            raise ValueError(f"divergence={self.divergence!r}: allowed {', '.join(DIVERGENCES)}")
+        if self.aggregation not in AGGREGATIONS:
+            raise ValueError(
+                f"aggregation={self.aggregation!r}: allowed {', '.join(AGGREGATIONS)}")
+        for name in ("total_steps", "num_envs", "rollout_len", "num_epochs", "num_minibatches",
+                     "eval_every", "eval_episodes", "maddpg_buffer_episodes",
+                     "maddpg_batch_size", "maddpg_train_every"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"{name}={value!r}: must be an integer >= 1")
+        for name in ("lr", "maddpg_lr", "max_grad_norm", "clip_eps", "maddpg_gumbel_temperature"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}={getattr(self, name)!r}: must be > 0")
+        for name in ("gamma", "gae_lambda", "maddpg_tau"):
+            if not 0 <= getattr(self, name) <= 1:
+                raise ValueError(f"{name}={getattr(self, name)!r}: must be in [0, 1]")
+        for name in ("vf_coef", "ent_coef", "beta_max", "beta_warmup_steps", "clip_threshold"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name}={getattr(self, name)!r}: must be >= 0")
+        if self.num_envs % self.num_minibatches:
+            raise ValueError(
+                f"num_envs={self.num_envs} is not divisible into num_minibatches="
+                f"{self.num_minibatches} minibatches of whole sequences; choose num_envs a "
+                "multiple of num_minibatches")
+        if self.eval_every < self.steps_per_update:
+            raise ValueError(
+                f"eval_every={self.eval_every} is shorter than one update "
+                f"(num_envs * rollout_len = {self.steps_per_update} env steps)")
+        self.net.validate()
+        env = self.make_env()  # unknown names and bad overrides fail here, before compiling
+        if self.method in ("attention", "ja") and env.num_agents < 2 and self.method == "ja":
+            raise ValueError("method 'ja' needs at least 2 agents to compare attention")
+        return self
+
+    # ----- (de)serialisation ----------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["env_overrides"] = dict(self.env_overrides)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> TrainConfig:
+        d = dict(d)
+        net = d.pop("net", {})
+        net = NetConfig(**{k: tuple(v) if k == "fc_sizes" else v for k, v in net.items()})
+        overrides = d.pop("env_overrides", {})
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ValueError(f"unknown config keys {unknown}; known: {sorted(known)}")
+        return cls(**d, net=net, env_overrides=_freeze(overrides))
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2, sort_keys=True)
+
+    def replace(self, **changes: Any) -> TrainConfig:
+        if "env_overrides" in changes and isinstance(changes["env_overrides"], dict):
+            changes["env_overrides"] = _freeze(changes["env_overrides"])
+        return dataclasses.replace(self, **changes)
+
+
+def _freeze(overrides: dict[str, Any]) -> tuple[tuple[str, Any], ...]:
+    return tuple(sorted((k, tuple(v) if isinstance(v, list) else v)
+                        for k, v in overrides.items()))
+
+
+SMALL_NET = NetConfig(conv_filters=16, num_heads=2, head_dim=8, basis_depth=8, lstm_size=32,
+                      fc_sizes=(32,))
+
+# Presets: a name -> settings that replace the defaults (any flag still overrides them).
+PRESETS: dict[str, dict[str, Any]] = {
+    # The paper's architecture and optimiser (appendix A): lr 1e-4, beta 0 -> 1e-2 over 200k.
+    "paper": dict(net=NetConfig(), lr=1e-4, num_envs=32, rollout_len=128, num_epochs=4,
+                  num_minibatches=4, beta_max=1e-2, beta_warmup_steps=200_000,
+                  eval_every=100_000, ent_coef=0.01),
+    # A few minutes on 2 CPU cores: a 6x6 Meetup, a small network, a faster optimiser.
+    "small": dict(env_overrides=(("size", 6),), net=SMALL_NET, lr=1e-3, num_envs=32,
+                  rollout_len=32, num_epochs=4, num_minibatches=2, total_steps=100_000,
+                  eval_every=10_240, beta_max=1e-2, beta_warmup_steps=20_000, ent_coef=0.01),
+    # Seconds: for tests and smoke runs.
+    "tiny": dict(env_overrides=(("size", 5),), net=NetConfig(
+        conv_filters=4, num_heads=1, head_dim=4, basis_depth=4, scalar_fc=2, lstm_size=8,
+        fc_sizes=(8,)), lr=1e-3, num_envs=8, rollout_len=8, num_epochs=1, num_minibatches=2,
+        total_steps=256, eval_every=128, eval_episodes=2, beta_warmup_steps=128),
+}
+
+
+def preset(name: str, **overrides: Any) -> TrainConfig:
+    """A TrainConfig from a preset name and overrides."""
+    if name not in PRESETS:
+        raise ValueError(f"unknown preset {name!r}: allowed {', '.join(PRESETS)}")
+    return TrainConfig().replace(**{**PRESETS[name], **overrides})

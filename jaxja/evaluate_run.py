@@ -1,0 +1,65 @@
+"""Loading a trained run and evaluating it greedily on any registered env (generalisation)."""
+
+from __future__ import annotations
+
+import pathlib
+from typing import Any
+
+import jax
+import numpy as np
+
+import jaxja_envs
+from jaxja.evaluation import make_evaluate
+
+
+def load_run(run_dir: str | pathlib.Path) -> tuple[Any, Any]:
+    """(Run, state at its latest checkpoint) of a run directory; nothing is written."""
+    from jaxja.runner import Run
+
+    run = Run(None, run_dir, resume=True, progress=False)  # config read from the directory
+    if run.checkpoints.latest() is None:
+        raise FileNotFoundError(f"{run_dir} has no checkpoint yet")
+    state, _ = run.initial_state(truncate=False)
+    return run, state
+
+
+def seed_params(run: Any, state: Any, seed_index: int) -> Any:
+    params = run.learner.policy_params(state)
+    return jax.tree.map(lambda x: x[seed_index], params)
+
+
+def evaluate_run(run_dir: str | pathlib.Path, env_name: str | None = None, episodes: int = 30,
+                 env_overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Greedy evaluation of every seed of a run on `env_name` (default: the run's env)."""
+    run, state = load_run(run_dir)
+    cfg = run.config
+    if env_name is None:
+        env = cfg.make_env() if not env_overrides else jaxja_envs.make(
+            cfg.env, **{**dict(cfg.env_overrides), **env_overrides})
+        env_name = cfg.env
+    else:
+        env = jaxja_envs.make(env_name, **(env_overrides or {}))
+    trained = run.learner.env
+    if env.num_agents != trained.num_agents:
+        raise ValueError(f"{env_name} has {env.num_agents} agents; the run trained "
+                         f"{trained.num_agents}")
+    if env.extra_dim != trained.extra_dim:
+        raise ValueError(f"{env_name}'s observations carry {env.extra_dim} extra inputs; the "
+                         f"run's agents take {trained.extra_dim}")
+    if cfg.method in ("ippo", "maddpg") and (env.height, env.width) != (
+            trained.height, trained.width):
+        raise ValueError(f"{cfg.method}'s network is tied to the {trained.height}x"
+                         f"{trained.width} grid it trained on; {env_name} is {env.height}x"
+                         f"{env.width} (attention agents work on any size)")
+    if episodes < 1:
+        raise ValueError(f"episodes={episodes}: must be >= 1")
+    evaluate = make_evaluate(env, run.learner.agents, episodes, cfg.divergence,
+                             cfg.aggregation, cfg.clip_threshold)
+    params = run.learner.policy_params(state)
+    keys = jax.vmap(jax.random.PRNGKey)(10_000 + np.arange(run.num_seeds))
+    out = jax.device_get(jax.jit(jax.vmap(evaluate))(params, keys))
+    per_seed = {k: np.asarray(v).tolist() for k, v in out.items()}
+    return {"run": str(run_dir), "env": env_name, "episodes": episodes,
+            "method": cfg.method, "per_seed": per_seed,
+            "mean": {k: float(np.nanmean(v)) for k, v in out.items()},
+            "std": {k: float(np.nanstd(v)) for k, v in out.items()}}

@@ -1,0 +1,55 @@
+"""Learning curves as in the paper's figures: mean and one standard deviation over seeds."""
+
+from __future__ import annotations
+
+import csv
+import pathlib
+from collections import defaultdict
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+PANELS = (("eval_return", "greedy evaluation return"), ("train_return", "training return"),
+          ("divergence", "mean pairwise attention divergence"), ("entropy", "policy entropy"))
+
+
+def read_metrics(path: pathlib.Path) -> list[dict[str, float]]:
+    with open(path, newline="") as f:
+        return [{k: float(v) if v not in ("", "nan") else float("nan") for k, v in row.items()}
+                for row in csv.DictReader(f)]
+
+
+def curves(rows: list[dict[str, float]], key: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(env_steps, mean over seeds, std over seeds) of one metric."""
+    by_step: dict[float, list[float]] = defaultdict(list)
+    for r in rows:
+        by_step[r["env_steps"]].append(r.get(key, float("nan")))
+    steps = np.array(sorted(by_step))
+    vals = [np.array(by_step[s]) for s in steps]
+    mean = np.array([np.nanmean(v) if np.isfinite(v).any() else np.nan for v in vals])
+    std = np.array([np.nanstd(v) if np.isfinite(v).any() else np.nan for v in vals])
+    return steps, mean, std
+
+
+def plot_runs(runs: dict[str, list[dict[str, float]]], out: pathlib.Path, title: str = "") -> None:
+    """One panel per metric, one line (mean, +-1 std shaded) per run label."""
+    fig, axes = plt.subplots(1, len(PANELS), figsize=(4.2 * len(PANELS), 3.4))
+    for ax, (key, label) in zip(axes, PANELS, strict=True):
+        for name, rows in runs.items():
+            steps, mean, std = curves(rows, key)
+            if not np.isfinite(mean).any():
+                continue
+            ax.plot(steps, mean, label=name)
+            ax.fill_between(steps, mean - std, mean + std, alpha=0.25)
+        ax.set_title(label, fontsize=10)
+        ax.set_xlabel("env steps")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)

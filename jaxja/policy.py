@@ -1,0 +1,61 @@
+"""The recurrent actor-critic of every agent, vmapped over stacked per-agent parameters."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import distrax
+import jax
+import jax.numpy as jnp
+
+from jaxja.agents_io import add_time
+from jaxja.nets import AttentionActorCritic, ConvLSTMActorCritic, mean_attention
+
+
+class Agents:
+    """A agents, each with its own parameters, applied as one batched call."""
+
+    def __init__(self, method: str, net_cfg: Any, num_agents: int):
+        cls = ConvLSTMActorCritic if method == "ippo" else AttentionActorCritic
+        self.model = cls(net_cfg)
+        self.cfg = net_cfg
+        self.num_agents = num_agents
+        self.has_attention = cls is AttentionActorCritic
+
+    def init(self, key: jax.Array, obs_a: Any) -> Any:
+        """Stacked parameters from an agent-major observation [A, N, ...]."""
+        keys = jax.random.split(key, self.num_agents)
+        n = obs_a.direction.shape[1]
+        carry = self.initial_carry(n)
+        starts = jnp.ones((1, n), bool)
+        return jax.vmap(self.model.init, in_axes=(0, 0, 0, None))(
+            keys, carry, add_time(obs_a), starts)
+
+    def initial_carry(self, batch: int) -> Any:
+        return self.model.initial_carry(self.cfg, batch, num_agents=self.num_agents)
+
+    def apply(self, params: Any, carry: Any, obs_seq: Any, starts: jax.Array):
+        """obs_seq fields [A, T, N, ...], starts [T, N] (shared by all agents).
+        Returns carry, logits [A, T, N, n_actions], values [A, T, N], maps [A, T, N, H, W]
+        (head-mean attention) or None."""
+        carry, (logits, values, att) = jax.vmap(self.model.apply, in_axes=(0, 0, 0, None))(
+            params, carry, obs_seq, starts)
+        maps = None if att is None else mean_attention(att)
+        return carry, logits, values, maps
+
+    def value(self, params: Any, carry: Any, obs_seq: Any, starts: jax.Array) -> jax.Array:
+        return jax.vmap(
+            lambda p, c, o, s: self.model.apply(p, c, o, s, method=self.model.value),
+            in_axes=(0, 0, 0, None))(params, carry, obs_seq, starts)
+
+    @staticmethod
+    def sample(key: jax.Array, logits: jax.Array) -> tuple[jax.Array, jax.Array]:
+        dist = distrax.Categorical(logits=logits)
+        actions = dist.sample(seed=key)
+        return actions, dist.log_prob(actions)
+
+    def act_greedy(self, params: Any, carry: Any, obs_a: Any, starts: jax.Array):
+        """One greedy step: (carry, actions int32[A, N], maps [A, N, H, W] or None)."""
+        carry, logits, _, maps = self.apply(params, carry, add_time(obs_a), starts[None])
+        maps = None if maps is None else maps[:, 0]
+        return carry, jnp.argmax(logits[:, 0], -1).astype(jnp.int32), maps
