@@ -8,7 +8,8 @@ Subclasses (the environments) fill in the hooks `_layout`, `_init_env`, `_consum
 `_on_act`, `_end_step` and `_extra`.
 
 RNG streams of one step, all derived from one uint32 seed (see rng.py): 0 the agent order,
-16 + 4 a + k agent a's respawns, 1000 + ... the environment's end-of-step draws.
+16 + a and 2000 + a agent a's respawn cell and direction, 1000 + ... the environment's
+end-of-step draws.
 """
 
 import dataclasses
@@ -24,6 +25,7 @@ from jaxja_envs import constants as C
 from jaxja_envs.types import EnvState, Observation
 
 _EMPTY = jnp.asarray(C.EMPTY_CELL)
+_WALL = jnp.asarray(C.WALL_CELL)
 
 
 def direction_vector(d: jax.Array) -> jax.Array:
@@ -207,14 +209,18 @@ class MultiGridEnv:
     def _act(self, state: EnvState, a: jax.Array, action: jax.Array, seed: jax.Array):
         """Agent `a` takes `action` on the current state; returns (state, events).
 
-        Cells and agents are read and written with one-hot selects (cells.py), not gathers.
+        Cells and agents are read and written through cells.py (measured: a gather and a
+        scatter beat one-hot selects for single cells under vmap on XLA:CPU).
         """
         W, A = self.width, self.num_agents
         pos, d = cells.read(state.agent_pos, a), cells.read(state.agent_dir, a)
         fpos = pos + direction_vector(d)
-        fidx = fpos[1] * W + fpos[0]
+        # Off the grid (a layout without a wall ring) is a wall: the flat index would wrap to
+        # the row's other end. Index H * W reads clamped and its write is dropped.
+        inside = (fpos[0] >= 0) & (fpos[0] < W) & (fpos[1] >= 0) & (fpos[1] < self.height)
+        fidx = jnp.where(inside, fpos[1] * W + fpos[0], self.height * W)
         flat = state.grid.reshape(-1, 3)
-        front = cells.read(flat, fidx)
+        front = jnp.where(inside, cells.read(flat, fidx), _WALL)
         ftype, fcol, fst = (front[i].astype(jnp.int32) for i in range(3))
         blocked = jnp.any(jnp.all(state.agent_pos == fpos, -1) & ~cells.onehot(a, A))
         carry = cells.read(state.carrying, a)
