@@ -17,3 +17,7 @@ from jaxja_envs.wrappers import AutoReset, EpisodeStats
 __all__ = ["AutoReset", "ColorGather", "Empty", "EnvState", "EpisodeStats", "Meetup",
            "MultiGridEnv", "Observation", "StagHunt", "TaskList", "constants", "from_ascii",
            "make", "registered"]
+
+from jaxja_envs import render  # noqa: E402  (NumPy renderer; imageio loads on the first GIF)
+
+__all__ += ["render"]
