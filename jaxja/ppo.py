@@ -62,6 +62,7 @@ class Learner(NamedTuple):
     chunk: Any
     evaluate: Any
     policy_params: Any  # state -> the parameters greedy evaluation uses
+    parts: dict = {}  # the learner's inner functions, for tests and notebooks
 
 
 def make_optimizer(config: TrainConfig) -> optax.GradientTransformation:
@@ -223,4 +224,6 @@ def make_ppo(config: TrainConfig) -> Learner:
         return state._replace(key=key), metrics
 
     return Learner(config=config, env=base_env, agents=agents, init=init, chunk=chunk,
-                   evaluate=evaluate, policy_params=lambda s: s.params)
+                   evaluate=evaluate, policy_params=lambda s: s.params,
+                   parts=dict(rollout=rollout, update=update, train_rewards=train_rewards,
+                              grad=grad_fn, loss=loss_fn))

@@ -112,7 +112,7 @@ class _LSTMStep(nn.Module):
         return state, out
 
 
-def _time_scan(step: type[nn.Module]) -> type[nn.Module]:
+def _time_scan(step: type[nn.Module], unroll: int | bool = 1) -> type[nn.Module]:
     # Parameters are shared over time; the scanned axis is the leading T of every input.
     return nn.scan(
         step,
@@ -120,11 +120,8 @@ def _time_scan(step: type[nn.Module]) -> type[nn.Module]:
         split_rngs={"params": False},
         in_axes=0,
         out_axes=0,
+        unroll=unroll,
     )
-
-
-_AttentionScan = _time_scan(_AttentionStep)
-_LSTMScan = _time_scan(_LSTMStep)
 
 
 class _Head(nn.Module):
@@ -184,7 +181,7 @@ class _AttentionTower(nn.Module):
         keys = heads_first(_CellDense(cfg.attention_dim, name="keys")(feats, basis))
         values = heads_first(_CellDense(cfg.attention_dim, name="values")(feats, basis))
         scalars = nn.Dense(cfg.scalar_fc, name="scalar_fc")(scalar_inputs(obs))
-        state, (out, weights) = _AttentionScan(cfg, name="core")(
+        state, (out, weights) = _time_scan(_AttentionStep, cfg.scan_unroll)(cfg, name="core")(
             state, (keys, values, scalars, starts)
         )
         y = _Head(cfg, self.out_dim, self.out_init, name="head")(out)
@@ -210,7 +207,8 @@ class _ConvLSTMTower(nn.Module):
         emb = nn.relu(nn.Dense(cfg.attention_dim, kernel_init=_HIDDEN_INIT, name="embed")(feats))
         scalars = nn.Dense(cfg.scalar_fc, name="scalar_fc")(scalar_inputs(obs))
         inputs = jnp.concatenate([emb, scalars], axis=-1)
-        state, out = _LSTMScan(cfg, name="core")(state, (inputs, starts))
+        state, out = _time_scan(_LSTMStep, cfg.scan_unroll)(cfg, name="core")(
+            state, (inputs, starts))
         y = _Head(cfg, self.out_dim, self.out_init, name="head")(out)
         return state, y, None
 

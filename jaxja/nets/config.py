@@ -18,6 +18,7 @@ class NetConfig:
     fc_sizes: tuple[int, ...] = (64, 64)
     num_actions: int = 7
     conv_impl: str = "patches"
+    scan_unroll: int | bool = 1  # the time scan's unroll (True: fully; benchmarks count FLOPs so)
 
     @property
     def attention_dim(self) -> int:
