@@ -4,6 +4,8 @@ import dataclasses
 import difflib
 from typing import Any
 
+import numpy as np
+
 from jaxja_envs.engine import MultiGridEnv
 from jaxja_envs.envs import ColorGather, Empty, Meetup, StagHunt, TaskList
 
@@ -87,6 +89,11 @@ def registered() -> tuple[str, ...]:
     return tuple(_REGISTRY)
 
 
+def _normalise(value: Any) -> Any:
+    """NumPy scalars (parameter sweeps built from arrays) as the Python numbers they hold."""
+    return value.item() if isinstance(value, np.generic) else value
+
+
 def _check_type(cls: type, name: str, value: Any, default: Any) -> None:
     if isinstance(default, bool):
         ok = isinstance(value, bool)
@@ -117,6 +124,7 @@ def make(name: str, **overrides: Any) -> MultiGridEnv:
     if unknown:
         raise TypeError(f"{name} has no setting {', '.join(unknown)}; its settings are: "
                         f"{', '.join(sorted(fields))}")
+    overrides = {k: _normalise(v) for k, v in overrides.items()}
     for key, value in overrides.items():
         _check_type(cls, key, value, fields[key].default)
     return cls(**{**settings, **overrides})

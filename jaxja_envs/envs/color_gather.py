@@ -51,7 +51,13 @@ class ColorGather(MultiGridEnv):
         check_range("num_clutter", self.num_clutter, 0)
         for name in ("num_colors_range", "coins_per_color_range"):
             r = getattr(self, name)
-            if r is not None and (len(r) != 2 or r[0] < 1 or r[0] > r[1]):
+            if r is None:
+                continue
+            if (not isinstance(r, tuple | list) or len(r) != 2
+                    or not all(isinstance(v, int) and not isinstance(v, bool) for v in r)):
+                raise TypeError(f"{name} must be None or a (low, high) pair of ints, got {r!r}")
+            object.__setattr__(self, name, tuple(r))  # hashable: settings are static
+            if r[0] < 1 or r[0] > r[1]:
                 raise ValueError(f"{name}={r!r}: expected (low, high) with 1 <= low <= high")
         if self.num_colors_range is not None:
             check_range("num_colors_range[1]", self.num_colors_range[1], 1, _PALETTE)

@@ -1,0 +1,85 @@
+"""The `jaxja` command: train, resume, eval, attention, plot, and clear errors on bad input."""
+
+import json
+
+import pytest
+
+from jaxja.cli import main
+
+TINY = ["--preset", "tiny", "--no-progress", "--total-steps", "256"]
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "ja"
+    assert main(["train", "--env", "Meetup", "--method", "ja", "--seeds", "2", "--out",
+                 str(out), *TINY]) == 0
+    return out
+
+
+def test_train_writes_the_run_directory(trained):
+    for name in ("config.json", "run.json", "metrics.csv", "curves.png", "attention.png"):
+        assert (trained / name).exists(), name
+    assert (trained / "checkpoints").is_dir()
+    header = (trained / "metrics.csv").read_text().splitlines()[0].split(",")
+    for col in ("seed", "env_steps", "eval_return", "train_return", "ja_bonus", "divergence",
+                "entropy", "steps_per_s"):
+        assert col in header
+    rows = (trained / "metrics.csv").read_text().splitlines()[1:]
+    assert len(rows) == 2 * 2  # 2 seeds x 2 evaluation points
+    config = json.loads((trained / "config.json").read_text())
+    assert config["method"] == "ja" and config["env"] == "Meetup"
+
+
+def test_existing_directory_is_refused_and_untouched(trained, capsys):
+    before = (trained / "metrics.csv").read_text()
+    assert main(["train", "--out", str(trained), *TINY]) == 1
+    assert "--resume" in capsys.readouterr().err
+    assert (trained / "metrics.csv").read_text() == before
+
+
+def test_resume_of_a_finished_run_adds_nothing(trained):
+    before = (trained / "metrics.csv").read_text()
+    assert main(["train", "--out", str(trained), "--resume", "--no-progress",
+                 "--no-attention"]) == 0
+    assert (trained / "metrics.csv").read_text() == before
+
+
+def test_eval_on_a_variant_writes_json(trained, tmp_path):
+    out = tmp_path / "eval.json"
+    assert main(["eval", "--run", str(trained), "--env", "Meetup-MultiTarget", "--env-arg",
+                 "size=5", "--episodes", "3", "--json", str(out)]) == 0
+    result = json.loads(out.read_text())
+    assert result["env"] == "Meetup-MultiTarget" and result["episodes"] == 3
+    assert len(result["per_seed"]["eval_return"]) == 2
+
+
+def test_eval_refuses_another_number_of_agents(trained, capsys):
+    assert main(["eval", "--run", str(trained), "--env", "StagHunt", "--episodes", "2"]) == 2
+    assert "agents" in capsys.readouterr().err
+
+
+def test_attention_gif_and_plot(trained, tmp_path):
+    gif = tmp_path / "att.gif"
+    assert main(["attention", "--run", str(trained), "--out", str(gif), "--steps", "5"]) == 0
+    assert gif.stat().st_size > 0
+    assert main(["attention", "--run", str(trained), "--out", str(gif)]) == 2  # no overwrite
+    png = tmp_path / "cmp.png"
+    assert main(["plot", "--runs", str(trained), "--out", str(png)]) == 0
+    assert png.stat().st_size > 0
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--method", "qmix"], "method='qmix'"),
+    (["--env", "Meetpu"], "Did you mean"),
+    (["--total-steps", "0"], "total_steps=0"),
+    (["--num-envs", "6", "--num-minibatches", "4"], "not divisible"),
+    (["--preset", "huge"], "unknown preset"),
+    (["--env-arg", "size"], "key=value"),
+    (["--env-arg", "colour=3"], "no setting colour"),
+])
+def test_bad_input_fails_before_compiling(tmp_path, capsys, argv, message):
+    out = tmp_path / "run"
+    assert main(["train", "--out", str(out), "--preset", "tiny", *argv]) == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
