@@ -5,7 +5,9 @@
     obs, state = env.reset(jax.random.key(0))
     obs, state, reward, done, info = env.step(key, state, actions)
 """
+# ruff: noqa: I001  (the XLA flags module must be imported first)
 
+from jaxja_envs import _xla_flags  # noqa: F401  (first: XLA flags before any computation)
 from jaxja_envs import constants
 from jaxja_envs.engine import MultiGridEnv
 from jaxja_envs.envs import ColorGather, Empty, Meetup, StagHunt, TaskList
