@@ -59,3 +59,22 @@ def make_evaluate(env: Any, agents: Any, num_episodes: int, divergence: str = "j
 
     return evaluate
 
+
+
+def random_policy_return(env: Any, key: jax.Array, num_episodes: int = 64) -> jax.Array:
+    """Mean episode return (summed over agents) of uniformly random actions: the baseline a
+    trained policy must beat."""
+    keys = jax.random.split(key, num_episodes + 1)
+    _, state = jax.vmap(env.reset)(keys[1:])
+
+    def step(c, k):
+        state, alive, ret = c
+        ka, ks = jax.random.split(k)
+        actions = jax.random.randint(ka, (num_episodes, env.num_agents), 0, env.num_actions)
+        _, state, reward, done, _ = jax.vmap(env.step)(jax.random.split(ks, num_episodes),
+                                                        state, actions)
+        return (state, alive & ~done, ret + reward.sum(-1) * alive), None
+
+    init = (state, jnp.ones((num_episodes,), bool), jnp.zeros((num_episodes,)))
+    (_, _, ret), _ = jax.lax.scan(step, init, jax.random.split(keys[0], env.max_steps))
+    return ret.mean()
