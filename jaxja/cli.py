@@ -21,7 +21,9 @@ _FIELDS = {"total_steps": int, "num_envs": int, "rollout_len": int, "num_epochs"
            "num_minibatches": int, "lr": float, "gamma": float, "gae_lambda": float,
            "clip_eps": float, "ent_coef": float, "vf_coef": float, "max_grad_norm": float,
            "beta_max": float, "beta_warmup_steps": int, "eval_every": int,
-           "eval_episodes": int, "divergence": str, "aggregation": str}
+           "eval_episodes": int, "divergence": str, "aggregation": str,
+           "maddpg_lr": float, "maddpg_buffer_episodes": int, "maddpg_batch_size": int,
+           "maddpg_train_every": int, "maddpg_tau": float, "maddpg_gumbel_temperature": float}
 
 
 def _value(text: str) -> Any:

@@ -98,7 +98,7 @@ class TrainConfig:
         for name in ("vf_coef", "ent_coef", "beta_max", "beta_warmup_steps", "clip_threshold"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}: must be >= 0")
-        if self.num_envs % self.num_minibatches:
+        if self.method != "maddpg" and self.num_envs % self.num_minibatches:
             raise ValueError(
                 f"num_envs={self.num_envs} is not divisible into num_minibatches="
                 f"{self.num_minibatches} minibatches of whole sequences; choose num_envs a "

@@ -1,0 +1,68 @@
+"""Feed-forward networks of ONE agent for MADDPG: the IPPO torso without its LSTM.
+
+Torso (as `_ConvLSTMTower`): 3x3 conv (patches formulation, fast inside scans on XLA:CPU),
+ReLU, flatten, Dense(num_heads * head_dim) + ReLU, concatenated with Dense(scalar_fc) of the
+scalar inputs; then the fc_sizes layers (ReLU) and a linear output. Inputs have any leading
+batch dims: `image` uint8 [..., H, W, 3] (raw MiniGrid codes, scaled by 1/10 as elsewhere),
+`scalars` float32 [..., F] from `scalar_inputs`.
+
+* `Actor`: logits [..., num_actions] from the shared image and the agent's own scalars.
+* `CentralCritic`: Q [...] from the shared image, every agent's scalars [..., A, F] and every
+  agent's action vector [..., A, num_actions] (one-hot or relaxed).
+"""
+
+from __future__ import annotations
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+
+from jaxja.nets.agents import _HIDDEN_INIT, _POLICY_INIT, _VALUE_INIT, _Head
+from jaxja.nets.config import NetConfig
+from jaxja.nets.conv import Conv3x3
+
+
+class _ImageTorso(nn.Module):
+    """conv 3x3, ReLU, flatten, Dense + ReLU: [..., H, W, 3] -> [..., num_heads * head_dim]."""
+
+    cfg: NetConfig
+
+    @nn.compact
+    def __call__(self, image: jax.Array) -> jax.Array:
+        cfg = self.cfg
+        x = jnp.asarray(image).astype(jnp.float32) / 10.0
+        lead = x.shape[:-3]
+        feats = nn.relu(Conv3x3(cfg.conv_filters, cfg.conv_impl, name="conv")(x))
+        feats = feats.reshape(lead + (-1,))
+        return nn.relu(nn.Dense(cfg.attention_dim, kernel_init=_HIDDEN_INIT, name="embed")(feats))
+
+
+class Actor(nn.Module):
+    cfg: NetConfig
+
+    @nn.compact
+    def __call__(self, image: jax.Array, scalars: jax.Array) -> jax.Array:
+        cfg = self.cfg
+        emb = _ImageTorso(cfg, name="torso")(image)
+        s = nn.Dense(cfg.scalar_fc, name="scalar_fc")(scalars)
+        return _Head(cfg, cfg.num_actions, _POLICY_INIT, name="head")(
+            jnp.concatenate([emb, s], axis=-1))
+
+
+class CentralCritic(nn.Module):
+    """The scalars of all A agents go through one Dense(A * scalar_fc); the actions enter the
+    fc layers directly, next to the image and scalar embeddings."""
+
+    cfg: NetConfig
+
+    @nn.compact
+    def __call__(self, image: jax.Array, scalars: jax.Array, actions: jax.Array) -> jax.Array:
+        cfg = self.cfg
+        lead = scalars.shape[:-2]
+        num_agents = scalars.shape[-2]
+        emb = _ImageTorso(cfg, name="torso")(image)
+        s = nn.Dense(num_agents * cfg.scalar_fc, name="scalar_fc")(
+            scalars.reshape(lead + (-1,)))
+        a = actions.reshape(lead + (-1,)).astype(jnp.float32)
+        q = _Head(cfg, 1, _VALUE_INIT, name="head")(jnp.concatenate([emb, s, a], axis=-1))
+        return q[..., 0]
