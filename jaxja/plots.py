@@ -37,17 +37,20 @@ def curves(rows: list[dict[str, float]], key: str) -> tuple[np.ndarray, np.ndarr
 def plot_runs(runs: dict[str, list[dict[str, float]]], out: pathlib.Path, title: str = "") -> None:
     """One panel per metric, one line (mean, +-1 std shaded) per run label."""
     fig, axes = plt.subplots(1, len(PANELS), figsize=(4.2 * len(PANELS), 3.4))
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for ax, (key, label) in zip(axes, PANELS, strict=True):
-        for name, rows in runs.items():
+        for i, (name, rows) in enumerate(runs.items()):
             steps, mean, std = curves(rows, key)
             if not np.isfinite(mean).any():
-                continue
-            ax.plot(steps, mean, label=name)
-            ax.fill_between(steps, mean - std, mean + std, alpha=0.25)
+                continue  # e.g. no attention divergence for ippo; colours stay per run
+            color = colors[i % len(colors)]
+            ax.plot(steps, mean, label=name, color=color)
+            ax.fill_between(steps, mean - std, mean + std, alpha=0.25, color=color)
         ax.set_title(label, fontsize=10)
         ax.set_xlabel("env steps")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
+    handles, labels = axes[1].get_legend_handles_labels()
+    axes[0].legend(handles, labels, fontsize=8)
     if title:
         fig.suptitle(title)
     fig.tight_layout()

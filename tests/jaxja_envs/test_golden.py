@@ -11,6 +11,7 @@ All E * T recorded states of a file are injected at once as one batch (numpy) an
 `jax.jit(jax.vmap(env.step_in_order))` call; the checks then run on numpy arrays.
 """
 
+import os
 import pathlib
 
 import jax
@@ -24,8 +25,18 @@ from jaxja_envs.envs.color_gather import GatherState
 from jaxja_envs.envs.meetup import MeetupState
 from jaxja_envs.envs.tasklist import TaskListState
 
-GOLDEN = pathlib.Path(__file__).resolve().parents[3] / "shared" / "golden" / "multigrid"
+# The recordings live in ../shared beside the project (or where JAXJA_GOLDEN_DIR points).
+_ROOT = pathlib.Path(__file__).resolve().parents[2]
+GOLDEN = pathlib.Path(os.environ.get(
+    "JAXJA_GOLDEN_DIR", _ROOT.parent / "shared" / "golden" / "multigrid"))
 FILES = sorted(GOLDEN.glob("*.npz"))
+
+
+def test_golden_recordings_are_present():
+    if not FILES:
+        pytest.skip(f"no golden recordings in {GOLDEN}: the replays below did not run "
+                    "(set JAXJA_GOLDEN_DIR)")
+    assert len(FILES) == 8
 # Cheaper XLA:CPU compiles (the programs are the same; only LLVM's effort changes).
 FAST = ({"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
         if jax.default_backend() == "cpu" else {})
