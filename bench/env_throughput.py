@@ -18,15 +18,14 @@ version, platform, load average when it was taken). See bench/README.md.
 import argparse
 import json
 import os
-import platform
 import sys
 import time
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
-import jaxlib
 import numpy as np
+from machine import machine  # bench/machine.py (scripts run from bench/)
 
 import jaxja_envs
 from jaxja_envs import AutoReset, make
@@ -34,26 +33,6 @@ from jaxja_envs import AutoReset, make
 DEFAULT_ENVS = ("Meetup", "ColorGather", "StagHunt", "TaskList")
 DEFAULT_SIZES = (1, 64, 1024, 4096)
 DEFAULT_JSON = Path(__file__).resolve().parent / "results" / "env_throughput.json"
-
-
-def machine() -> dict:
-    cpu = platform.processor()
-    try:
-        with open("/proc/cpuinfo") as fh:
-            cpu = next((ln.split(":", 1)[1].strip() for ln in fh if ln.startswith("model name")),
-                       cpu)
-    except OSError:
-        pass
-    dev = jax.devices()[0]
-    return {
-        "nproc": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
-        else os.cpu_count(),
-        "cpu_count": os.cpu_count(), "cpu": cpu,
-        "jax": jax.__version__, "jaxlib": jaxlib.__version__,
-        "backend": jax.default_backend(), "device": dev.device_kind,
-        "num_devices": jax.device_count(), "platform": platform.platform(),
-        "python": platform.python_version(), "numpy": np.__version__,
-    }
 
 
 def _consume(obs, reward, done) -> jax.Array:

@@ -46,7 +46,6 @@ import argparse
 import dataclasses
 import json
 import os
-import platform
 import resource
 import subprocess
 import sys
@@ -56,8 +55,7 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
-import jaxlib
-import numpy as np
+from machine import machine  # bench/machine.py (scripts run from bench/)
 
 from jaxja.config import preset
 
@@ -89,24 +87,6 @@ MADDPG_FLOPS_METHOD = (
 
 
 # ----- small helpers -----------------------------------------------------------------------------
-def machine() -> dict:
-    cpu = platform.processor()
-    try:
-        with open("/proc/cpuinfo") as fh:
-            cpu = next((ln.split(":", 1)[1].strip() for ln in fh if ln.startswith("model name")),
-                       cpu)
-    except OSError:
-        pass
-    return {
-        "nproc": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
-        else os.cpu_count(),
-        "cpu_count": os.cpu_count(), "cpu": cpu, "jax": jax.__version__,
-        "jaxlib": jaxlib.__version__, "backend": jax.default_backend(),
-        "device": jax.devices()[0].device_kind, "platform": platform.platform(),
-        "python": platform.python_version(), "numpy": np.__version__,
-    }
-
-
 def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
 
