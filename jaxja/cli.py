@@ -103,7 +103,7 @@ def _train(args: argparse.Namespace) -> None:
         merged = {**dict(base.get("env_overrides", ())), **env_overrides}
         config = preset(args.preset, env=args.env, method=args.method,
                         env_overrides=merged, **overrides)
-    run = Run(config if config is not None else preset("tiny"), args.out,
+    run = Run(config, args.out,
               num_seeds=args.seeds, seed=args.seed, resume=args.resume,
               overwrite=args.overwrite, progress=not args.no_progress)
     state = run.train()
