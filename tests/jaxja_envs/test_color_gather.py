@@ -4,7 +4,6 @@ A collector gets +1 when its coin's colour is (tied for) the most collected by t
 the count, else 0; collections of one step are scored in agent-index order, not acting order.
 """
 
-import functools
 
 import jax
 import jax.numpy as jnp
@@ -14,24 +13,12 @@ import pytest
 import jaxja_envs
 from jaxja_envs import constants as C
 from jaxja_envs.envs.color_gather import GatherState
-
-# Cheaper XLA:CPU compiles for these small programs (LLVM effort only; same semantics).
-FAST = ({"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
-        if jax.default_backend() == "cpu" else {})
-jit = functools.partial(jax.jit, compiler_options=FAST)
+from tests.jaxja_envs.helpers import compiled, room
 
 FWD, LEFT, RIGHT, PICKUP, DONE = C.FORWARD, C.LEFT, C.RIGHT, C.PICKUP, C.DONE
 LETTER = {C.GREEN: "G", C.BLUE: "B", C.PURPLE: "P", C.YELLOW: "Y", C.GREY: "E"}
 
 
-def room(*rows: str):
-    wall = "WE" * (len(rows[0]) // 2 + 2)
-    return jaxja_envs.from_ascii("\n".join([wall, *(f"WE{r}WE" for r in rows), wall]))
-
-
-@functools.cache
-def compiled(env):
-    return jit(env.reset_to), jit(env.step_in_order), jit(jax.vmap(env.reset))
 
 
 ENV = jaxja_envs.make("ColorGather", size=7, num_agents=2, num_coins=4, num_colors=2)

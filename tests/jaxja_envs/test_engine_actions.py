@@ -18,10 +18,8 @@ from jaxja_envs import constants as C
 from jaxja_envs import rng
 from jaxja_envs.engine import MultiGridEnv
 from jaxja_envs.envs import Empty
+from tests.jaxja_envs.helpers import FAST
 
-# Cheaper XLA:CPU compiles (the programs are the same; only LLVM's effort changes).
-FAST = ({"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
-        if jax.default_backend() == "cpu" else {})
 ENV1 = Empty(size=5, num_agents=1, goal=False)  # competitive: the episode ends at a goal
 ENV2 = Empty(size=5, num_agents=2, goal=False)  # not competitive
 ENV3 = Empty(size=6, num_agents=3, goal=False)

@@ -24,6 +24,7 @@ from jaxja_envs import constants as C
 from jaxja_envs.envs.color_gather import GatherState
 from jaxja_envs.envs.meetup import MeetupState
 from jaxja_envs.envs.tasklist import TaskListState
+from tests.jaxja_envs.helpers import FAST
 
 # The recordings live in ../shared beside the project (or where JAXJA_GOLDEN_DIR points).
 _ROOT = pathlib.Path(__file__).resolve().parents[2]
@@ -37,9 +38,6 @@ def test_golden_recordings_are_present():
         pytest.skip(f"no golden recordings in {GOLDEN}: the replays below did not run "
                     "(set JAXJA_GOLDEN_DIR)")
     assert len(FILES) == 8
-# Cheaper XLA:CPU compiles (the programs are the same; only LLVM's effort changes).
-FAST = ({"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
-        if jax.default_backend() == "cpu" else {})
 STAG = np.array([C.BOX, C.GREEN, 0], np.uint8)
 EMPTY = tuple(C.EMPTY_CELL)
 

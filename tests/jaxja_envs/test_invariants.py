@@ -17,11 +17,9 @@ import pytest
 import jaxja_envs
 from jaxja_envs import constants as C
 from jaxja_envs.envs import Empty
+from tests.jaxja_envs.helpers import FAST
 
 N_ENVS, STEPS = 64, 100
-# Cheaper XLA:CPU compiles (the programs are the same; only LLVM's effort changes).
-FAST = ({"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
-        if jax.default_backend() == "cpu" else {})
 WALL = (C.WALL, C.GREY, 0)
 STAG = (C.BOX, C.GREEN, 0)
 PLANT = (C.BALL, C.YELLOW, 0)

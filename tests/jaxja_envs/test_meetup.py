@@ -4,7 +4,6 @@ Layouts are hand-built with `from_ascii` inside a wall ring and driven with `ste
 every reward below is worked out by hand from Manhattan distances.
 """
 
-import functools
 
 import jax
 import jax.numpy as jnp
@@ -13,26 +12,12 @@ import pytest
 
 import jaxja_envs
 from jaxja_envs import constants as C
-
-# Cheaper XLA:CPU compiles for these small programs (LLVM effort only; same semantics).
-FAST = ({"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
-        if jax.default_backend() == "cpu" else {})
-jit = functools.partial(jax.jit, compiler_options=FAST)
+from tests.jaxja_envs.helpers import compiled, room
 
 FWD, LEFT, RIGHT, DONE = C.FORWARD, C.LEFT, C.RIGHT, C.DONE
 IN_ORDER = (0, 1)
 
 
-def room(*rows: str):
-    """(grid, pos, dirs) of interior rows (two characters a cell) inside a grey wall ring."""
-    wall = "WE" * (len(rows[0]) // 2 + 2)
-    return jaxja_envs.from_ascii("\n".join([wall, *(f"WE{r}WE" for r in rows), wall]))
-
-
-@functools.cache
-def compiled(env):
-    """jit once per configuration (envs are frozen dataclasses: hashable)."""
-    return jit(env.reset_to), jit(env.step_in_order), jit(jax.vmap(env.reset))
 
 
 # Size 7: interior x, y in 1..5. Size 6: interior 1..4.

@@ -26,10 +26,8 @@ from minigrid.minigrid_env import MiniGridEnv  # noqa: E402
 
 from jaxja_envs import constants as C  # noqa: E402
 from jaxja_envs.envs import Empty  # noqa: E402
+from tests.jaxja_envs.helpers import FAST  # noqa: E402
 
-# Cheaper XLA:CPU compiles (the programs are the same; only LLVM's effort changes).
-FAST = ({"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
-        if jax.default_backend() == "cpu" else {})
 SEEDS = 20
 STEPS = 100
 # Biased towards forward, pickup and toggle so that keys, doors and boxes get used.

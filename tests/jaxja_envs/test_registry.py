@@ -19,12 +19,10 @@ import pytest
 
 import jaxja_envs
 from jaxja_envs import constants as C
+from tests.jaxja_envs.helpers import FAST
 
 NAMES = jaxja_envs.registered()
 BATCH, STEPS = 3, 10
-# Cheaper XLA:CPU compiles (the programs are the same; only LLVM's effort changes).
-FAST = ({"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
-        if jax.default_backend() == "cpu" else {})
 
 
 def _groups():

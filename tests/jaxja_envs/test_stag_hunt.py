@@ -6,7 +6,6 @@ stepper. Consumed objects reappear at the end of the step and the returned obser
 them; toggling a stag does nothing (the original deleted it).
 """
 
-import functools
 
 import jax
 import jax.numpy as jnp
@@ -15,24 +14,12 @@ import pytest
 
 import jaxja_envs
 from jaxja_envs import constants as C
-
-# Cheaper XLA:CPU compiles for these small programs (LLVM effort only; same semantics).
-FAST = ({"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
-        if jax.default_backend() == "cpu" else {})
-jit = functools.partial(jax.jit, compiler_options=FAST)
+from tests.jaxja_envs.helpers import compiled, room
 
 FWD, LEFT, PICKUP, TOGGLE, DONE = C.FORWARD, C.LEFT, C.PICKUP, C.TOGGLE, C.DONE
 STAG, PLANT = (C.BOX, C.GREEN), (C.BALL, C.YELLOW)
 
 
-def room(*rows: str):
-    wall = "WE" * (len(rows[0]) // 2 + 2)
-    return jaxja_envs.from_ascii("\n".join([wall, *(f"WE{r}WE" for r in rows), wall]))
-
-
-@functools.cache
-def compiled(env):
-    return jit(env.reset_to), jit(env.step_in_order), jit(jax.vmap(env.reset))
 
 
 ENV = jaxja_envs.make("StagHunt", size=7)

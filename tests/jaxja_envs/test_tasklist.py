@@ -5,7 +5,6 @@ vanishes), 4 drop the ball, 5 enter the goal (reward 1, then respawn). `extra` i
 one-hot (7) followed by the carried object's code (3).
 """
 
-import functools
 
 import jax
 import jax.numpy as jnp
@@ -15,11 +14,7 @@ import pytest
 import jaxja_envs
 from jaxja_envs import constants as C
 from jaxja_envs.envs.tasklist import TaskListState
-
-# Cheaper XLA:CPU compiles for these small programs (LLVM effort only; same semantics).
-FAST = ({"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
-        if jax.default_backend() == "cpu" else {})
-jit = functools.partial(jax.jit, compiler_options=FAST)
+from tests.jaxja_envs.helpers import compiled, room
 
 FWD, LEFT, RIGHT, PICKUP, DROP, TOGGLE, DONE = (C.FORWARD, C.LEFT, C.RIGHT, C.PICKUP, C.DROP,
                                                 C.TOGGLE, C.DONE)
@@ -27,14 +22,6 @@ KEY, BALL, BOX = (C.KEY, C.GREY, 0), (C.BALL, C.PURPLE, 0), (C.BOX, C.GREEN, 0)
 NOTHING = (0, 0, 0)
 
 
-def room(*rows: str):
-    wall = "WE" * (len(rows[0]) // 2 + 2)
-    return jaxja_envs.from_ascii("\n".join([wall, *(f"WE{r}WE" for r in rows), wall]))
-
-
-@functools.cache
-def compiled(env):
-    return jit(env.reset_to), jit(env.step_in_order), jit(jax.vmap(env.reset))
 
 
 ENV = jaxja_envs.make("TaskList")

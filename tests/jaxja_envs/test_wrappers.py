@@ -13,21 +13,13 @@ import numpy as np
 import jaxja_envs
 from jaxja_envs import constants as C
 from jaxja_envs.wrappers import StatsState
-
-# Cheaper XLA:CPU compiles for these small programs (LLVM effort only; same semantics).
-FAST = ({"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
-        if jax.default_backend() == "cpu" else {})
-jit = functools.partial(jax.jit, compiler_options=FAST)
+from tests.jaxja_envs.helpers import jit, room
 
 FWD, LEFT, RIGHT, DONE = C.FORWARD, C.LEFT, C.RIGHT, C.DONE
 ENV = jaxja_envs.make("Meetup", size=7, num_agents=2, num_landmarks=2, max_steps=3)
 AUTO = jaxja_envs.AutoReset(ENV)
 STATS = jaxja_envs.EpisodeStats(jaxja_envs.AutoReset(ENV))
 
-
-def room(*rows: str):
-    wall = "WE" * (len(rows[0]) // 2 + 2)
-    return jaxja_envs.from_ascii("\n".join([wall, *(f"WE{r}WE" for r in rows), wall]))
 
 
 # a0 at (1,3) two cells left of the landmark (3,3); a1 at (3,5) two below it, facing up.
