@@ -4,8 +4,28 @@ scatter ~70 ns, while a one-hot compare-and-select costs 130-180 ns (bench/ has 
 for several cells at once (layouts) the select wins over a multi-index scatter.
 """
 
+from typing import Any
+
 import jax
 import jax.numpy as jnp
+
+
+def is_any(x: jax.Array, *codes: int) -> jax.Array:
+    """x equals one of `codes` (elementwise)."""
+    out = x == codes[0]
+    for c in codes[1:]:
+        out = out | (x == c)
+    return out
+
+
+def matches(code: jax.Array, obj: Any) -> jax.Array:
+    """bool[...]: cells `code` [..., >=2] of the type and colour of `obj` (any state)."""
+    return (code[..., 0] == obj[0]) & (code[..., 1] == obj[1])
+
+
+def equals(code: jax.Array, obj: Any) -> jax.Array:
+    """bool[...]: cells `code` [..., 3] equal to `obj` in type, colour and state."""
+    return jnp.all(code == jnp.asarray(obj, code.dtype), -1)
 
 
 def onehot(index: jax.Array, n: int) -> jax.Array:

@@ -36,6 +36,7 @@ CAN_PICKUP[[KEY, BALL, BOX]] = True
 
 EMPTY_CELL = np.array([EMPTY, 0, 0], dtype=np.uint8)
 WALL_CELL = np.array([WALL, GREY, 0], dtype=np.uint8)
+CLUTTER_CELL = WALL_CELL  # the variants' clutter: grey walls at random cells
 
 
 def box_contents_code(obj_type: int, color: int) -> int:

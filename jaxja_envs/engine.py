@@ -7,9 +7,9 @@ two agents swap. Everything here is static-shaped and works under jit and vmap.
 Subclasses (the environments) fill in the hooks `_layout`, `_init_env`, `_consumable`,
 `_on_act`, `_end_step` and `_extra`.
 
-RNG streams of one step, all derived from one uint32 seed (see rng.py): 0 the agent order,
-16 + a and 2000 + a agent a's respawn cell and direction, 1000 + ... the environment's
-end-of-step draws.
+The per-action rules live in rules.py; the sequential loop over agents is `_step`, where the
+whole ordering rule reads at once. Every random draw of a step derives from one uint32 seed,
+on a named stream of rng.py.
 """
 
 import dataclasses
@@ -20,33 +20,10 @@ import jax.numpy as jnp
 import numpy as np
 from jax.experimental import checkify
 
-from jaxja_envs import cells, rng
+from jaxja_envs import cells, layout, rng, rules
 from jaxja_envs import constants as C
+from jaxja_envs.rules import Events, direction_vector  # noqa: F401  (the envs' imports)
 from jaxja_envs.types import EnvState, Observation
-
-_EMPTY = jnp.asarray(C.EMPTY_CELL)
-_WALL = jnp.asarray(C.WALL_CELL)
-
-
-def direction_vector(d: jax.Array) -> jax.Array:
-    """int32[..., 2] (dx, dy) of direction d, without a table lookup (a gather under vmap)."""
-    dx = jnp.where(d == 0, 1, jnp.where(d == 2, -1, 0))
-    dy = jnp.where(d == 1, 1, jnp.where(d == 3, -1, 0))
-    return jnp.stack([dx, dy], -1).astype(jnp.int32)
-
-
-def is_any(x: jax.Array, *codes: int) -> jax.Array:
-    out = x == codes[0]
-    for c in codes[1:]:
-        out = out | (x == c)
-    return out
-
-
-def wall_ring(height: int, width: int) -> np.ndarray:
-    """uint8[H, W, 3]: an empty room with a one-cell wall ring."""
-    grid = np.tile(C.EMPTY_CELL, (height, width, 1))
-    grid[0, :] = grid[-1, :] = grid[:, 0] = grid[:, -1] = C.WALL_CELL
-    return grid
 
 
 def check_range(name: str, value: Any, low: float, high: float | None = None) -> None:
@@ -143,7 +120,7 @@ class MultiGridEnv:
     def step(self, key: jax.Array, state: EnvState, actions: jax.Array):
         """One simultaneous step: returns (obs, state, reward float32[A], done, info)."""
         seed = rng.seed_from_key(key)  # one threefry draw seeds the whole step
-        order = rng.permutation(seed, 0, self.num_agents)
+        order = rng.permutation(seed, rng.AGENT_ORDER, self.num_agents)
         return self._step(seed, state, actions, order)
 
     def step_in_order(self, key: jax.Array, state: EnvState, actions: jax.Array,
@@ -190,15 +167,10 @@ class MultiGridEnv:
             position=state.agent_pos,
             extra=self._extra(state))
 
-    # ----- the engine's rules --------------------------------------------------------------------
+    # ----- the engine's rules (jaxja_envs/rules.py) ---------------------------------------------
     def occupancy(self, agent_pos: jax.Array, exclude: jax.Array | None = None) -> jax.Array:
         """bool[H * W]: cells holding an agent (optionally not counting agent `exclude`)."""
-        idx = agent_pos[:, 1] * self.width + agent_pos[:, 0]
-        cells = jnp.arange(self.height * self.width)
-        hit = cells[None, :] == idx[:, None]
-        if exclude is not None:
-            hit = hit & (jnp.arange(self.num_agents) != exclude)[:, None]
-        return hit.any(0)
+        return rules.occupancy(agent_pos, self.height * self.width, self.width, exclude)
 
     def free_cells(self, state: EnvState, occupied: jax.Array | None = None) -> jax.Array:
         """bool[H * W]: empty cells without an agent (where MiniGrid's place_obj may put things).
@@ -206,93 +178,41 @@ class MultiGridEnv:
         occupied = self.occupancy(state.agent_pos) if occupied is None else occupied
         return (state.grid.reshape(-1, 3)[:, 0] == C.EMPTY) & ~occupied
 
+    def put_at_free_cell(self, seed: jax.Array, stream: jax.Array, state: EnvState,
+                         obj: jax.Array, when: jax.Array, occupied: jax.Array) -> EnvState:
+        """`obj` (uint8[3]) written at a random free cell where `when` (a respawned coin,
+        stag or plant); `occupied` from `occupancy`."""
+        cell = rng.sample_cell(seed, stream, self.free_cells(state, occupied))
+        flat = state.grid.reshape(-1, 3)
+        flat = jnp.where(when, cells.write(flat, cell, obj), flat)
+        return state._replace(grid=flat.reshape(state.grid.shape))
+
     def _act(self, state: EnvState, a: jax.Array, action: jax.Array, seed: jax.Array):
-        """Agent `a` takes `action` on the current state; returns (state, events).
+        """Agent `a` takes `action` on the current state; returns (state, rules.Events).
 
         Cells and agents are read and written through cells.py (measured: a gather and a
         scatter beat one-hot selects for single cells under vmap on XLA:CPU).
         """
-        W, A = self.width, self.num_agents
-        pos, d = cells.read(state.agent_pos, a), cells.read(state.agent_dir, a)
-        fpos = pos + direction_vector(d)
-        # Off the grid (a layout without a wall ring) is a wall: the flat index would wrap to
-        # the row's other end. Index H * W reads clamped and its write is dropped.
-        inside = (fpos[0] >= 0) & (fpos[0] < W) & (fpos[1] >= 0) & (fpos[1] < self.height)
-        fidx = jnp.where(inside, fpos[1] * W + fpos[0], self.height * W)
-        flat = state.grid.reshape(-1, 3)
-        front = jnp.where(inside, cells.read(flat, fidx), _WALL)
-        ftype, fcol, fst = (front[i].astype(jnp.int32) for i in range(3))
-        blocked = jnp.any(jnp.all(state.agent_pos == fpos, -1) & ~cells.onehot(a, A))
+        front = rules.look_ahead(state, a)
         carry = cells.read(state.carrying, a)
-        holding = carry[0] != C.UNSEEN
-
-        consumable = self._consumable(ftype, fcol)
-        door = ftype == C.DOOR
-        overlap = is_any(ftype, C.EMPTY, C.FLOOR) | (door & (fst == C.DOOR_OPEN)) | consumable
-        forward_ok = (action == C.FORWARD) & ~blocked
-        goal = forward_ok & (ftype == C.GOAL) & self.exits
-        lava = forward_ok & (ftype == C.LAVA) & self.exits
-        finished = goal | lava
-        move = forward_ok & ~finished & overlap
-        consume = move & consumable
-        pick = ((action == C.PICKUP) & ~blocked & is_any(ftype, C.KEY, C.BALL, C.BOX)
-                & ~consumable & ~holding)
-        drop = (action == C.DROP) & ~blocked & holding & (ftype == C.EMPTY)
-        toggle = (action == C.TOGGLE) & ~blocked
-        unlock = (toggle & door & (fst == C.DOOR_LOCKED) & (carry[0] == C.KEY)
-                  & (carry[1] == fcol))
-        flip = toggle & door & (fst != C.DOOR_LOCKED)
-        open_box = toggle & (ftype == C.BOX) & ~consumable
-
-        new_door = jnp.where(unlock | (fst == C.DOOR_CLOSED), C.DOOR_OPEN, C.DOOR_CLOSED)
-        door_cell = jnp.stack([front[0], front[1], new_door.astype(jnp.uint8)])
-        contents = jnp.stack([front[2] >> 3, front[2] & 7, jnp.uint8(0)])
-        box_cell = jnp.where(front[2] == 0, _EMPTY, contents)
-        new_front = jnp.where(pick | consume, _EMPTY,
-                              jnp.where(drop, carry,
-                                        jnp.where(unlock | flip, door_cell,
-                                                  jnp.where(open_box, box_cell, front))))
-        flat = cells.write(flat, fidx, new_front)
-        carry_new = jnp.where(pick, front, jnp.where(drop, jnp.uint8(0), carry))
-
-        new_pos = jnp.where(move, fpos, pos)
-        new_dir = jnp.where(action == C.LEFT, (d + 3) % 4,
-                            jnp.where(action == C.RIGHT, (d + 1) % 4, d))
+        consumable = self._consumable(front.cell[0].astype(jnp.int32),
+                                      front.cell[1].astype(jnp.int32))
+        d = rules.decide(action, front, carry, consumable, self.exits)
+        flat = cells.write(state.grid.reshape(-1, 3), front.index,
+                           rules.front_after(front.cell, carry, d))
+        carry_new = rules.carried_after(front.cell, carry, d)
+        new_pos = jnp.where(d.move, front.target, front.pos)
+        new_dir = rules.turn(front.direction, action)
         if self.exits:
-            flat, new_pos, new_dir, carry_new = self._respawn(
-                seed, state, a, pos, flat, finished, new_pos, new_dir, carry_new)
-
+            flat, new_pos, new_dir, carry_new = rules.respawn(
+                seed, a, state, flat, front, d.finished, new_pos, new_dir, carry_new)
         state = state._replace(
             grid=flat.reshape(state.grid.shape),
             agent_pos=cells.write(state.agent_pos, a, new_pos),
             agent_dir=cells.write(state.agent_dir, a, new_dir),
             carrying=cells.write(state.carrying, a, carry_new),
-            agent_done=state.agent_done | (cells.onehot(a, A) & finished))
-        events = dict(front=front, forward_ok=forward_ok, moved=move, goal=goal, lava=lava,
-                      consumed=jnp.where(consume, front, jnp.uint8(0)),
-                      picked=jnp.where(pick, front, jnp.uint8(0)),
-                      dropped=jnp.where(drop, carry, jnp.uint8(0)),
-                      toggled=unlock | flip | open_box, carried_before=carry)
-        return state, events
-
-    def _respawn(self, seed, state, a, pos, flat, finished, new_pos, new_dir, carry):
-        """Goal or lava: the carried object goes to a random free cell (not the agent's own),
-        then the agent respawns at a random free cell with a random direction. Both draws
-        share one noise vector: the top two of it over their masks."""
-        W = self.width
-        noise = rng.noise(seed, 16 + a, (flat.shape[0],)) | 1
-        occupied = self.occupancy(state.agent_pos)
-        empty = flat[:, 0] == C.EMPTY
-        obj_cell = jnp.argmax(jnp.where(empty & ~occupied, noise, 0))
-        scatter = finished & (carry[0] != C.UNSEEN)
-        flat = jnp.where(scatter, cells.write(flat, obj_cell, carry), flat)
-        own = jnp.arange(flat.shape[0]) == pos[1] * W + pos[0]
-        free = (flat[:, 0] == C.EMPTY) & (~occupied | own)
-        spawn = jnp.argmax(jnp.where(free, noise, 0)).astype(jnp.int32)
-        new_pos = jnp.where(finished, jnp.stack([spawn % W, spawn // W]), new_pos)
-        new_dir = jnp.where(finished, rng.randint(seed, 2000 + a, (), 4), new_dir)
-        carry = jnp.where(finished, jnp.uint8(0), carry)
-        return flat, new_pos, new_dir, carry
+            agent_done=state.agent_done | (cells.onehot(a, self.num_agents) & d.finished))
+        return state, rules.events(front, d, carry)
 
     # ----- hooks -------------------------------------------------------------------------------
     def _layout(self, seed: jax.Array):
@@ -307,7 +227,7 @@ class MultiGridEnv:
         """Objects an agent steps onto and consumes (StagHunt's stags and plants)."""
         return jnp.bool_(False)
 
-    def _on_act(self, state: EnvState, a: jax.Array, ev: dict, reward: jax.Array,
+    def _on_act(self, state: EnvState, a: jax.Array, ev: Events, reward: jax.Array,
                 counts: dict):
         """The environment's reaction to agent `a`'s action, inside the acting order."""
         return state, reward, counts
@@ -319,22 +239,8 @@ class MultiGridEnv:
     def _extra(self, state: EnvState) -> jax.Array:
         return jnp.zeros((self.num_agents, self.extra_dim), jnp.float32)
 
-    # ----- layout helper -------------------------------------------------------------------------
+    # ----- layout helper ---------------------------------------------------------------------
     def place(self, seed: jax.Array, objects: Any, active: Any = None, base: Any = None):
-        """Objects (uint8[n, 3] codes) and the agents at distinct random free cells of `base`
-        (a walled empty room by default), agents with random directions. Objects whose
-        `active` flag is False are left out (variable counts with static shapes)."""
-        base = wall_ring(self.height, self.width) if base is None else base
-        base = jnp.asarray(base, jnp.uint8)
-        objects = jnp.asarray(objects, jnp.uint8).reshape(-1, 3)
-        n, A = objects.shape[0], self.num_agents
-        free = base[..., 0] == C.EMPTY
-        spots = rng.sample_cells(seed, 0, free, n + A)
-        flat = base.reshape(-1, 3)
-        if n:
-            keep = jnp.ones((n,), bool) if active is None else jnp.asarray(active, bool)
-            flat = cells.write_many(flat, spots[:n], objects, keep)
-        spots = spots[n:]
-        agent_pos = jnp.stack([spots % self.width, spots // self.width], -1)
-        agent_dir = rng.randint(seed, 1, (A,), 4)
-        return flat.reshape(base.shape), agent_pos, agent_dir
+        """`layout.place` in this env's room (a walled empty room by default)."""
+        base = layout.wall_ring(self.height, self.width) if base is None else base
+        return layout.place(seed, objects, self.num_agents, base, active)

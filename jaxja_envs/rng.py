@@ -10,6 +10,21 @@ import jax.numpy as jnp
 
 _GOLDEN = jnp.uint32(0x9E3779B9)
 
+# Stream numbers: every draw of a step or a layout, in one place. Draws from one seed with
+# distinct streams are independent; "+ agent" streams take the agent's index (at most 16).
+AGENT_ORDER = 0  # a step: the acting order
+LAYOUT_CELLS = 0  # a layout (its own seed): the cells of objects and agents
+AGENT_DIRECTIONS = 1  # a layout: the agents' directions
+LANDMARK_ORDER = 0  # Meetup's reset (its own seed): the order of the landmarks
+RESPAWN_CELL = 16  # + agent, a step: where an agent that entered a goal or lava reappears
+RESPAWN_DIRECTION = 2000  # + agent, a step: its new direction
+PALETTE = 1001  # ColorGather layout: which colours
+COLOR_COUNT = 1002  # ColorGather layout: how many colours (RandomColors)
+COINS_PER_COLOR = 1003  # ColorGather layout: coins of each colour (RandomCoins)
+COIN_COLORS = 1004  # ColorGather layout: each coin's colour (random_colors)
+OBJECT_RESPAWN = 1100  # + agent, a step: where what the agent consumed reappears
+STAG_MOVES = 1200  # StagHunt, a step: each stag's random step
+
 
 def mix32(x: jax.Array) -> jax.Array:
     """MurmurHash3's 32-bit finaliser: a bijection on uint32 with good avalanche."""

@@ -13,11 +13,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxja_envs import cells, rng
+from jaxja_envs import cells, rng, rules
 from jaxja_envs import constants as C
 from jaxja_envs.engine import MultiGridEnv, check_range
 
-CLUTTER = np.array([C.WALL, C.GREY, 0], np.uint8)
 _PALETTE = 5  # green, blue, purple, yellow, grey
 
 
@@ -45,6 +44,12 @@ class ColorGather(MultiGridEnv):
 
     event_names = ("coins_collected", "coins_rewarded")
 
+    def __post_init__(self) -> None:
+        for name in ("num_colors_range", "coins_per_color_range"):
+            if isinstance(getattr(self, name), list):  # hashable: settings are static
+                object.__setattr__(self, name, tuple(getattr(self, name)))
+        super().__post_init__()
+
     def validate(self) -> None:
         check_range("num_colors", self.num_colors, 1, _PALETTE)
         check_range("num_coins", self.num_coins, 1)
@@ -53,10 +58,9 @@ class ColorGather(MultiGridEnv):
             r = getattr(self, name)
             if r is None:
                 continue
-            if (not isinstance(r, tuple | list) or len(r) != 2
+            if (not isinstance(r, tuple) or len(r) != 2
                     or not all(isinstance(v, int) and not isinstance(v, bool) for v in r)):
                 raise TypeError(f"{name} must be None or a (low, high) pair of ints, got {r!r}")
-            object.__setattr__(self, name, tuple(r))  # hashable: settings are static
             if r[0] < 1 or r[0] > r[1]:
                 raise ValueError(f"{name}={r!r}: expected (low, high) with 1 <= low <= high")
         if self.num_colors_range is not None:
@@ -77,28 +81,30 @@ class ColorGather(MultiGridEnv):
         return self.max_coins + self.num_clutter
 
     def _layout(self, seed):
-        colors = 1 + rng.permutation(seed, 1001, _PALETTE)[: self.max_colors]
+        colors = 1 + rng.permutation(seed, rng.PALETTE, _PALETTE)[: self.max_colors]
         if self.num_colors_range is None:
             n_colors = jnp.int32(self.num_colors)
         else:
             lo, hi = self.num_colors_range
-            n_colors = lo + rng.randint(seed, 1002, (), hi - lo + 1)
+            n_colors = lo + rng.randint(seed, rng.COLOR_COUNT, (), hi - lo + 1)
         slot = jnp.arange(self.max_coins)
         active = jnp.ones((self.max_coins,), bool)
         if self.coins_per_color_range is not None:
             lo, hi = self.coins_per_color_range
-            per_color = lo + rng.randint(seed, 1003, (self.max_colors,), hi - lo + 1)
+            per_color = lo + rng.randint(seed, rng.COINS_PER_COLOR, (self.max_colors,),
+                                         hi - lo + 1)
             which = slot // hi
             active = (which < n_colors) & (slot % hi < per_color[which])
         elif self.random_colors:
-            which = rng.noise(seed, 1004, (self.max_coins,)) % n_colors.astype(jnp.uint32)
+            noise = rng.noise(seed, rng.COIN_COLORS, (self.max_coins,))
+            which = noise % n_colors.astype(jnp.uint32)
         else:
             which = slot % n_colors
         coin_color = colors[which.astype(jnp.int32)]
         coins = jnp.stack([jnp.full_like(coin_color, C.BALL), coin_color,
                            jnp.zeros_like(coin_color)], -1)
         objects = jnp.concatenate([coins.astype(jnp.uint8),
-                                   jnp.asarray(np.tile(CLUTTER, (self.num_clutter, 1)))])
+                                   jnp.asarray(np.tile(C.CLUTTER_CELL, (self.num_clutter, 1)))])
         active = jnp.concatenate([active, jnp.ones((self.num_clutter,), bool)])
         return self.place(seed, objects, active)
 
@@ -113,15 +119,11 @@ class ColorGather(MultiGridEnv):
             color = obj[1].astype(jnp.int32)
             collected = st.env.collected + cells.onehot(color, C.NUM_COLORS) * got
             paid = got & (cells.read(collected, color) == collected.max())
-            cell = rng.sample_cell(seed, 1100 + i, self.free_cells(st, occupied))
-            flat = st.grid.reshape(-1, 3)
-            flat = jnp.where(got, cells.write(flat, cell, obj), flat)
-            st = st._replace(grid=flat.reshape(st.grid.shape),
-                             carrying=cells.write(st.carrying, i, jnp.zeros(3, jnp.uint8)),
+            st = self.put_at_free_cell(seed, rng.OBJECT_RESPAWN + i, st, obj, got, occupied)
+            st = st._replace(carrying=cells.write(st.carrying, i, jnp.zeros(3, jnp.uint8)),
                              env=GatherState(collected))
             rew = rew + cells.onehot(i, self.num_agents) * paid
-            cnt = {**cnt, "coins_collected": cnt["coins_collected"] + got,
-                   "coins_rewarded": cnt["coins_rewarded"] + paid}
+            cnt = rules.add_counts(cnt, coins_collected=got, coins_rewarded=paid)
             return (st, rew, cnt), None
 
         occupied = self.occupancy(state.agent_pos)  # agents do not move during collection

@@ -6,9 +6,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxja_envs import cells
+from jaxja_envs import cells, rules
 from jaxja_envs import constants as C
-from jaxja_envs.engine import MultiGridEnv, wall_ring
+from jaxja_envs.engine import MultiGridEnv
+from jaxja_envs.layout import wall_ring
 
 
 @dataclasses.dataclass(frozen=True)
@@ -42,8 +43,8 @@ class Empty(MultiGridEnv):
 
     def _on_act(self, state, a, ev, reward, counts):
         bonus = 1.0 - 0.9 * state.step_count.astype(jnp.float32) / self.max_steps
-        reward = reward + cells.onehot(a, self.num_agents) * jnp.where(ev["goal"], bonus, 0.0)
-        counts = {**counts, "goals_reached": counts["goals_reached"] + ev["goal"]}
+        reward = reward + cells.onehot(a, self.num_agents) * jnp.where(ev.goal, bonus, 0.0)
+        counts = rules.add_counts(counts, goals_reached=ev.goal)
         return state, reward, counts
 
     def _end_step(self, seed, state, reward, counts):

@@ -13,12 +13,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxja_envs import cells, rng
+from jaxja_envs import cells, rng, rules
 from jaxja_envs import constants as C
 from jaxja_envs.engine import MultiGridEnv, check_range
 
 LANDMARK = np.array([C.DOOR, C.RED, C.DOOR_LOCKED], np.uint8)
-CLUTTER = np.array([C.WALL, C.GREY, 0], np.uint8)
 _FAR = 1 << 20  # distance of a missing landmark (a reset_to layout with fewer than K)
 
 
@@ -50,7 +49,7 @@ class Meetup(MultiGridEnv):
 
     def _layout(self, seed):
         objects = np.concatenate([np.tile(LANDMARK, (self.num_landmarks, 1)),
-                                  np.tile(CLUTTER, (self.num_clutter, 1))])
+                                  np.tile(C.CLUTTER_CELL, (self.num_clutter, 1))])
         return self.place(seed, objects)
 
     def _distances(self, env: MeetupState, agent_pos: jax.Array):
@@ -61,7 +60,7 @@ class Meetup(MultiGridEnv):
 
     def _init_env(self, seed, state):
         grid = state.grid
-        is_landmark = jnp.all(grid == jnp.asarray(LANDMARK), -1).reshape(-1)
+        is_landmark = cells.equals(grid, LANDMARK).reshape(-1)
         idx = cells.first_true(is_landmark, self.num_landmarks)
         valid = jnp.arange(self.num_landmarks) < is_landmark.sum()
         pos = jnp.stack([idx % self.width, idx // self.width], -1).astype(jnp.int32)
@@ -75,7 +74,8 @@ class Meetup(MultiGridEnv):
         key, perm_key = jax.random.split(key)
         obs, state = super().reset(key)
         env = state.env
-        perm = rng.permutation(rng.seed_from_key(perm_key), 0, self.num_landmarks)
+        perm = rng.permutation(rng.seed_from_key(perm_key), rng.LANDMARK_ORDER,
+                               self.num_landmarks)
         env = env._replace(landmark_pos=env.landmark_pos[perm],
                            landmark_valid=env.landmark_valid[perm])
         dist, target = self._distances(env, state.agent_pos)
@@ -86,6 +86,6 @@ class Meetup(MultiGridEnv):
         dist, target = self._distances(env, state.agent_pos)
         met = dist.sum() == self.num_agents
         reward = reward + (env.past_dist - dist).astype(jnp.float32) + met.astype(jnp.float32)
-        counts = {**counts, "meetings": counts["meetings"] + met}
+        counts = rules.add_counts(counts, meetings=met)
         state = state._replace(env=env._replace(past_dist=dist, target=target))
         return state, reward, met, counts

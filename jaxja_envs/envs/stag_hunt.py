@@ -14,17 +14,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxja_envs import cells, rng
+from jaxja_envs import cells, rng, rules
 from jaxja_envs import constants as C
-from jaxja_envs.engine import MultiGridEnv, check_range, direction_vector
+from jaxja_envs.engine import MultiGridEnv, check_range
+from jaxja_envs.rules import direction_vector
 
 STAG = np.array([C.BOX, C.GREEN, 0], np.uint8)
 PLANT = np.array([C.BALL, C.YELLOW, 0], np.uint8)
-CLUTTER = np.array([C.WALL, C.GREY, 0], np.uint8)
-
-
-def _is(code: jax.Array, obj: np.ndarray) -> jax.Array:
-    return (code[..., 0] == obj[0]) & (code[..., 1] == obj[1])
 
 
 class StagHuntState(NamedTuple):
@@ -58,7 +54,7 @@ class StagHunt(MultiGridEnv):
     def _layout(self, seed):
         objects = np.concatenate([np.tile(STAG, (self.num_stags, 1)),
                                   np.tile(PLANT, (self.num_plants, 1)),
-                                  np.tile(CLUTTER, (self.num_clutter, 1))]).reshape(-1, 3)
+                                  np.tile(C.CLUTTER_CELL, (self.num_clutter, 1))]).reshape(-1, 3)
         return self.place(seed, objects)
 
     def _init_env(self, seed, state):
@@ -66,11 +62,11 @@ class StagHunt(MultiGridEnv):
 
     def _consumable(self, ftype, fcol):
         code = jnp.stack([ftype, fcol])
-        return _is(code, STAG) | _is(code, PLANT)
+        return cells.matches(code, STAG) | cells.matches(code, PLANT)
 
     def _on_act(self, state, a, ev, reward, counts):
-        eaten = ev["consumed"]
-        plant, stag = _is(eaten, PLANT), _is(eaten, STAG)
+        eaten = ev.consumed
+        plant, stag = cells.matches(eaten, PLANT), cells.matches(eaten, STAG)
         here = cells.read(state.agent_pos, a)  # the stag's cell: the agent has just stepped onto it
         near = jnp.abs(state.agent_pos - here).sum(-1) == 1
         mine = cells.onehot(a, self.num_agents)
@@ -78,19 +74,15 @@ class StagHunt(MultiGridEnv):
         hunted, alone = stag & partner, stag & ~partner
         reward = reward + 5.0 * hunted
         reward = reward + mine * (plant - self.penalty * alone)
-        counts = {"plants": counts["plants"] + plant,
-                  "stags_hunted": counts["stags_hunted"] + hunted,
-                  "stags_alone": counts["stags_alone"] + alone}
+        counts = rules.add_counts(counts, plants=plant, stags_hunted=hunted, stags_alone=alone)
         env = StagHuntState(pending=cells.write(state.env.pending, a, eaten))
         return state._replace(env=env), reward, counts
 
     def _end_step(self, seed, state, reward, counts):
         def respawn(st, i):
             obj = cells.read(st.env.pending, i)
-            cell = rng.sample_cell(seed, 1100 + i, self.free_cells(st, occupied))
-            flat = st.grid.reshape(-1, 3)
-            flat = jnp.where(obj[0] != C.UNSEEN, cells.write(flat, cell, obj), flat)
-            return st._replace(grid=flat.reshape(st.grid.shape)), None
+            return self.put_at_free_cell(seed, rng.OBJECT_RESPAWN + i, st, obj,
+                                         obj[0] != C.UNSEEN, occupied), None
 
         occupied = self.occupancy(state.agent_pos)  # agents do not move from here on
         state, _ = jax.lax.scan(respawn, state, jnp.arange(self.num_agents))
@@ -102,10 +94,10 @@ class StagHunt(MultiGridEnv):
     def _move_stags(self, seed, state, occupied):
         """Each stag, in grid order, steps to a random neighbour if it is free."""
         W = self.width
-        is_stag = _is(state.grid.reshape(-1, 3), STAG)
+        is_stag = cells.matches(state.grid.reshape(-1, 3), STAG)
         idx = jnp.where(jnp.arange(self.num_stags) < is_stag.sum(),
                         cells.first_true(is_stag, self.num_stags), -1)
-        dirs = rng.randint(seed, 1200, (self.num_stags,), 4)
+        dirs = rng.randint(seed, rng.STAG_MOVES, (self.num_stags,), 4)
 
         def move(st, k):
             cell = cells.read(idx, k)

@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxja_envs import cells
+from jaxja_envs import cells, rules
 from jaxja_envs import constants as C
 from jaxja_envs.engine import MultiGridEnv, check_range
 
@@ -60,14 +60,14 @@ class TaskList(MultiGridEnv):
     def _on_act(self, state, a, ev, reward, counts):
         task = cells.read(state.env.task_idx, a)
         mine = cells.onehot(a, self.num_agents)
-        picked, dropped, front = ev["picked"][0], ev["dropped"][0], ev["front"][0]
-        toggled = ev["toggled"]
+        picked, dropped, front = ev.picked[0], ev.dropped[0], ev.front[0]
+        toggled = ev.toggled
         key_ok = (picked == C.KEY) & (task == 0)
         door_ok = toggled & (front == C.DOOR) & (task == 1)
         ball_ok = (picked == C.BALL) & (task == 2)
         box_ok = toggled & (front == C.BOX) & (task == 3)
         drop_ok = (dropped == C.BALL) & (task == 4)
-        goal_ok = ev["forward_ok"] & (front == C.GOAL) & (task == 5)
+        goal_ok = ev.forward_ok & (front == C.GOAL) & (task == 5)
         mistake = (((picked != C.UNSEEN) & ~key_ok & ~ball_ok)
                    | (toggled & (front == C.DOOR) & ~door_ok)
                    | (toggled & (front == C.BOX) & ~box_ok))
@@ -77,15 +77,10 @@ class TaskList(MultiGridEnv):
                                   - self.mistake_penalty * mistake)
         carrying = jnp.where(door_ok & mine[:, None], jnp.uint8(0), state.carrying)
         env = TaskListState(state.env.task_idx + mine * done)
-        counts = {**counts,
-                  "keys_picked": counts["keys_picked"] + key_ok,
-                  "doors_opened": counts["doors_opened"] + door_ok,
-                  "balls_picked": counts["balls_picked"] + ball_ok,
-                  "boxes_opened": counts["boxes_opened"] + box_ok,
-                  "balls_dropped": counts["balls_dropped"] + drop_ok,
-                  "goals_reached": counts["goals_reached"] + goal_ok,
-                  "tasks_completed": counts["tasks_completed"] + done,
-                  "mistakes": counts["mistakes"] + mistake}
+        counts = rules.add_counts(
+            counts, keys_picked=key_ok, doors_opened=door_ok, balls_picked=ball_ok,
+            boxes_opened=box_ok, balls_dropped=drop_ok, goals_reached=goal_ok,
+            tasks_completed=done, mistakes=mistake)
         return state._replace(carrying=carrying, env=env), reward, counts
 
     def _end_step(self, seed, state, reward, counts):
