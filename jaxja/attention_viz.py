@@ -7,11 +7,11 @@ import pathlib
 from typing import Any
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from jaxja.agents_io import agent_major
 from jaxja_envs.render import overlay_heatmaps, render_image, write_gif
+from jaxja_envs.rollout import rollout
 
 
 def greedy_episode(env: Any, agents: Any, params: Any, key: jax.Array, steps: int | None = None):
@@ -19,26 +19,17 @@ def greedy_episode(env: Any, agents: Any, params: Any, key: jax.Array, steps: in
     episode (one env), T = steps or the env's max_steps."""
     steps = steps or env.max_steps
 
+    def policy(carry, obs, first, key):
+        carry, actions, maps = agents.act_greedy(params, carry, agent_major(obs), first)
+        return carry, actions.T, (obs.image[0, 0], maps[:, 0])
+
     @jax.jit
-    def run(params, key):
-        k0, key = jax.random.split(key)
-        obs, state = env.reset(k0)
-        obs = jax.tree.map(lambda x: x[None], obs)
-        state = jax.tree.map(lambda x: x[None], state)
-        carry = agents.initial_carry(1)
+    def run(key):
+        _, traj = rollout(env, policy, key, steps, 1, agents.initial_carry(1))
+        images, maps = traj.out  # [T, H, W, 3], [T, A, H, W] of the one env
+        return images, maps, traj.alive[:, 0]
 
-        def step(c, _):
-            obs, state, carry, starts, alive, key = c
-            key, k = jax.random.split(key)
-            carry, actions, maps = agents.act_greedy(params, carry, agent_major(obs), starts)
-            nxt, state, _, done, _ = jax.vmap(env.step)(k[None], state, actions.T)
-            out = (obs.image[0, 0], maps[:, 0], alive)
-            return (nxt, state, carry, jnp.zeros_like(starts), alive & ~done[0], key), out
-
-        init = (obs, state, carry, jnp.ones((1,), bool), jnp.bool_(True), key)
-        return jax.lax.scan(step, init, None, length=steps)[1]
-
-    images, maps, alive = jax.device_get(run(params, key))
+    images, maps, alive = jax.device_get(run(key))
     return np.asarray(images), np.asarray(maps), np.asarray(alive)
 
 

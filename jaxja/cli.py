@@ -9,39 +9,26 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import pathlib
 import sys
 from typing import Any
 
-from jaxja.config import METHODS, PRESETS, preset
+from jaxja.config import METHODS, PRESETS, TrainConfig, preset
+from jaxja.flags import add_flags, given
+from jaxja.nets.config import NetConfig
+from jaxja_envs.overrides import parse_overrides
 
-# train flags that map onto TrainConfig fields (flag name -> field, type)
-_FIELDS = {"total_steps": int, "num_envs": int, "rollout_len": int, "num_epochs": int,
-           "num_minibatches": int, "lr": float, "gamma": float, "gae_lambda": float,
-           "clip_eps": float, "ent_coef": float, "vf_coef": float, "max_grad_norm": float,
-           "beta_max": float, "beta_warmup_steps": int, "eval_every": int,
-           "eval_episodes": int, "divergence": str, "aggregation": str,
-           "maddpg_lr": float, "maddpg_buffer_episodes": int, "maddpg_batch_size": int,
-           "maddpg_train_every": int, "maddpg_tau": float, "maddpg_gumbel_temperature": float}
+# TrainConfig fields with flags of their own shape (--env, --method, --env-arg) or none.
+_NOT_FLAGS = ("env", "method", "env_overrides", "net")
 
 
-def _value(text: str) -> Any:
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError:
-        return text
-
-
-def _env_args(pairs: list[str]) -> dict[str, Any]:
-    out = {}
-    for p in pairs:
-        if "=" not in p:
-            raise ValueError(f"--env-arg {p!r}: expected key=value, e.g. size=8")
-        k, v = p.split("=", 1)
-        v = _value(v)
-        out[k] = tuple(v) if isinstance(v, list) else v
-    return out
+def _preset_values(net: bool) -> dict[str, dict[str, Any]]:
+    """preset -> field -> value, for the help texts."""
+    if not net:
+        return {name: {k: v for k, v in p.items() if k != "net"} for name, p in PRESETS.items()}
+    return {name: dataclasses.asdict(p["net"]) for name, p in PRESETS.items() if "net" in p}
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -65,8 +52,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="env setting override, e.g. --env-arg size=8 (repeatable)")
     t.add_argument("--no-progress", action="store_true")
     t.add_argument("--no-attention", action="store_true", help="skip attention.png")
-    for name, typ in _FIELDS.items():
-        t.add_argument("--" + name.replace("_", "-"), type=typ, default=None)
+    add_flags(t, TrainConfig, skip=_NOT_FLAGS, preset_values=_preset_values(net=False))
+    add_flags(t, NetConfig, preset_values=_preset_values(net=True))
 
     e = sub.add_parser("eval", help="greedy evaluation of a trained run on any env")
     e.add_argument("--run", required=True)
@@ -89,20 +76,25 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _train_config(args: argparse.Namespace) -> TrainConfig:
+    """The preset, then the flags given on top of it."""
+    base = PRESETS.get(args.preset)
+    if base is None:
+        raise ValueError(f"unknown preset {args.preset!r}: allowed {', '.join(PRESETS)}")
+    env_overrides = {**dict(base.get("env_overrides", ())),
+                     **parse_overrides(args.env_arg, "--env-arg")}
+    net = dataclasses.replace(base.get("net", NetConfig()),
+                              **given(args, [f.name for f in dataclasses.fields(NetConfig)]))
+    train = given(args, [f.name for f in dataclasses.fields(TrainConfig)
+                         if f.name not in _NOT_FLAGS])
+    return preset(args.preset, env=args.env, method=args.method, env_overrides=env_overrides,
+                  net=net, **train)
+
+
 def _train(args: argparse.Namespace) -> None:
     from jaxja.runner import Run
 
-    overrides = {k: getattr(args, k) for k in _FIELDS if getattr(args, k) is not None}
-    env_overrides = _env_args(args.env_arg)
-    if args.resume:
-        config = None
-    else:
-        base = PRESETS.get(args.preset)
-        if base is None:
-            raise ValueError(f"unknown preset {args.preset!r}: allowed {', '.join(PRESETS)}")
-        merged = {**dict(base.get("env_overrides", ())), **env_overrides}
-        config = preset(args.preset, env=args.env, method=args.method,
-                        env_overrides=merged, **overrides)
+    config = None if args.resume else _train_config(args)
     run = Run(config, args.out,
               num_seeds=args.seeds, seed=args.seed, resume=args.resume,
               overwrite=args.overwrite, progress=not args.no_progress)
@@ -123,7 +115,8 @@ def _train(args: argparse.Namespace) -> None:
 def _eval(args: argparse.Namespace) -> None:
     from jaxja.evaluate_run import evaluate_run
 
-    result = evaluate_run(args.run, args.env, args.episodes, _env_args(args.env_arg))
+    result = evaluate_run(args.run, args.env, args.episodes,
+                          parse_overrides(args.env_arg, "--env-arg"))
     path = pathlib.Path(args.json) if args.json else (
         pathlib.Path(args.run) / f"eval-{result['env']}.json")
     path.write_text(json.dumps(result, indent=2))

@@ -8,6 +8,7 @@ import json
 from typing import Any
 
 import jaxja_envs
+from jaxja.flags import setting
 from jaxja.nets.config import NetConfig
 
 METHODS = ("ippo", "attention", "ja", "maddpg")
@@ -19,39 +20,41 @@ AGGREGATIONS = ("shared", "per_agent")
 class TrainConfig:
     """Every setting of a run. Steps are env steps per seed (one step of every agent)."""
 
-    env: str = "Meetup"
-    env_overrides: tuple[tuple[str, Any], ...] = ()
-    method: str = "ja"
-    total_steps: int = 200_000
-    num_envs: int = 32
-    rollout_len: int = 64
+    env: str = setting("Meetup", "any registered env name")
+    env_overrides: tuple[tuple[str, Any], ...] = setting((), "env settings, (key, value) pairs")
+    method: str = setting("ja", "the learner", METHODS)
+    total_steps: int = setting(200_000, "env steps per seed")
+    num_envs: int = setting(32, "envs stepped in parallel per seed")
+    rollout_len: int = setting(64, "env steps per env in one update")
     # PPO
-    num_epochs: int = 4
-    num_minibatches: int = 4
-    lr: float = 1e-4
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    clip_eps: float = 0.2
-    vf_coef: float = 0.5
-    ent_coef: float = 0.01
-    max_grad_norm: float = 0.5
+    num_epochs: int = setting(4, "PPO epochs per update")
+    num_minibatches: int = setting(4, "minibatches of whole sequences per epoch")
+    lr: float = setting(1e-4, "PPO learning rate (Adam)")
+    gamma: float = setting(0.99, "discount")
+    gae_lambda: float = setting(0.95, "GAE lambda")
+    clip_eps: float = setting(0.2, "PPO clip range of the ratio and the value")
+    vf_coef: float = setting(0.5, "value loss coefficient")
+    ent_coef: float = setting(0.01, "entropy bonus coefficient")
+    max_grad_norm: float = setting(0.5, "global gradient norm clip")
     # joint-attention bonus
-    beta_max: float = 1e-2
-    beta_warmup_steps: int = 200_000
-    divergence: str = "jsd"
-    aggregation: str = "shared"
-    clip_threshold: float = 0.1
+    beta_max: float = setting(1e-2, "weight of the joint-attention bonus after warm-up")
+    beta_warmup_steps: int = setting(200_000, "env steps of the linear warm-up of beta from 0")
+    divergence: str = setting("jsd", "divergence between attention maps", DIVERGENCES)
+    aggregation: str = setting("shared", "bonus over agent pairs: shared sum (the paper) or "
+                               "per agent (the released code)", AGGREGATIONS)
+    clip_threshold: float = setting(0.1, "threshold of the clipped_jsd divergence")
     # evaluation
-    eval_every: int = 20_000
-    eval_episodes: int = 10
+    eval_every: int = setting(20_000, "env steps between greedy evaluations (chunk length)")
+    eval_episodes: int = setting(10, "greedy evaluation episodes per seed")
     # MADDPG (the paper's settings; see jaxja/maddpg.py)
-    maddpg_lr: float = 1e-2
-    maddpg_buffer_episodes: int = 1024
-    maddpg_batch_size: int = 1024
-    maddpg_train_every: int = 100
-    maddpg_tau: float = 0.01  # target = (1 - tau) target + tau online: the paper's 0.99 Polyak
-    maddpg_gumbel_temperature: float = 1.0
-    net: NetConfig = NetConfig()
+    maddpg_lr: float = setting(1e-2, "MADDPG learning rate (actors and critics)")
+    maddpg_buffer_episodes: int = setting(1024, "MADDPG replay size, in episodes")
+    maddpg_batch_size: int = setting(1024, "MADDPG gradient batch size")
+    maddpg_train_every: int = setting(100, "env steps per MADDPG gradient step")
+    # target = (1 - tau) target + tau online: the paper's 0.99 Polyak
+    maddpg_tau: float = setting(0.01, "MADDPG Polyak rate of the targets")
+    maddpg_gumbel_temperature: float = setting(1.0, "MADDPG Gumbel-softmax temperature")
+    net: NetConfig = setting(NetConfig(), "the networks")
 
     # ----- derived sizes -------------------------------------------------------------------
     @property

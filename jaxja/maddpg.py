@@ -24,20 +24,20 @@
 
 from __future__ import annotations
 
+import functools
 from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import optax
 
-import jaxja_envs
 from jaxja import replay
 from jaxja.agents_io import agent_major
 from jaxja.config import TrainConfig
 from jaxja.evaluation import make_evaluate
+from jaxja.learner import Learner, Metrics, make_optimizer, run_chunk, training_env
 from jaxja.nets.agents import scalar_inputs
 from jaxja.nets.feedforward import Actor, CentralCritic
-from jaxja.ppo import Learner
 
 LOGIT_REG = 1e-3  # openai/maddpg: p_loss = -mean(q) + 1e-3 * mean(square(logits))
 
@@ -116,9 +116,12 @@ class MADDPGState(NamedTuple):
     grad_steps: jax.Array  # int32, gradient steps taken (skipped ones not counted)
 
 
-def make_optimizer(config: TrainConfig) -> optax.GradientTransformation:
-    return optax.chain(optax.clip_by_global_norm(config.max_grad_norm),
-                       optax.adam(config.maddpg_lr))
+class Nets(NamedTuple):
+    """What the MADDPG functions share: the actors, the critic module, the optimiser."""
+
+    agents: FeedForwardAgents
+    critic: CentralCritic
+    tx: optax.GradientTransformation
 
 
 def gradient_steps_per_update(config: TrainConfig) -> int:
@@ -126,162 +129,186 @@ def gradient_steps_per_update(config: TrainConfig) -> int:
     return max(1, config.steps_per_update // config.maddpg_train_every)
 
 
+def actor_logits(nets: Nets, params: Any, obs_a: Any) -> jax.Array:
+    """Agent-major observations [A, N, ...] -> logits [A, N, n_actions]."""
+    return nets.agents.logits(params, obs_a.image[0], scalar_inputs(obs_a))
+
+
+def critic_q(nets: Nets, params: Any, image: jax.Array, scalars: jax.Array,
+             actions: jax.Array) -> jax.Array:
+    """Stacked critics [A] on a shared input: image [B, ...], scalars [B, A, F], actions
+    [B, A, n] or per critic [A, B, A, n] (then vmapped too) -> Q [A, B]."""
+    axis = 0 if actions.ndim == 4 else None
+    return jax.vmap(nets.critic.apply, in_axes=(0, None, None, axis))(
+        params, image, scalars, actions)
+
+
+def init_state(nets: Nets, env: Any, config: TrainConfig, key: jax.Array) -> MADDPGState:
+    A, N, n_act = env.num_agents, config.num_envs, config.net.num_actions
+    k_env, k_actor, k_critic, key = jax.random.split(key, 4)
+    obs, env_state = jax.vmap(env.reset)(jax.random.split(k_env, N))
+    obs_a = agent_major(obs)
+    image, scal = obs_a.image[0], scalar_inputs(obs_a)  # [N, ...], [A, N, F]
+    actor_params = nets.agents.init(k_actor, image, scal)
+    critic_params = jax.vmap(nets.critic.init, in_axes=(0, None, None, None))(
+        jax.random.split(k_critic, A), image, scal.swapaxes(0, 1), jnp.zeros((N, A, n_act)))
+    example = replay.make_transitions(
+        obs, jnp.zeros((N, A), jnp.int32), jnp.zeros((N, A)),
+        {"final_obs": obs, "terminated": jnp.zeros((N,), bool)})
+    capacity = config.maddpg_buffer_episodes * env.max_steps
+    buffer = replay.init(capacity, jax.tree.map(lambda x: x[0], example))
+    return MADDPGState(
+        actor_params=actor_params, critic_params=critic_params,
+        target_actor_params=actor_params, target_critic_params=critic_params,
+        actor_opt_state=jax.vmap(nets.tx.init)(actor_params),
+        critic_opt_state=jax.vmap(nets.tx.init)(critic_params), buffer=buffer,
+        env_state=env_state, obs=obs, key=key, env_steps=jnp.int32(0), updates=jnp.int32(0),
+        grad_steps=jnp.int32(0))
+
+
+# ----- acting and storing ------------------------------------------------------------------------
+def act(nets: Nets, env: Any, temperature: float, st: MADDPGState, _: Any = None):
+    """One exploring step of every env (Gumbel-softmax samples of the actors): the state
+    after it and (transitions [N], finished return, finished episodes, policy entropy)."""
+    N = st.obs.direction.shape[0]
+    key, k_act, k_env = jax.random.split(st.key, 3)
+    logits = actor_logits(nets, st.actor_params, agent_major(st.obs))  # [A, N, n]
+    actions = jnp.argmax(gumbel_softmax(k_act, logits, temperature), -1).astype(jnp.int32)
+    obs, env_state, reward, done, info = jax.vmap(env.step)(
+        jax.random.split(k_env, N), st.env_state, actions.T)
+    trans = replay.make_transitions(st.obs, actions.T, reward, info)
+    ep = info["episode"]
+    out = (trans, (ep["returns"].sum(-1) * done).sum(), done.sum(), entropy(logits).mean())
+    return st._replace(env_state=env_state, obs=obs, key=key), out
+
+
+def collect_and_store(nets: Nets, env: Any, config: TrainConfig,
+                      state: MADDPGState) -> tuple[MADDPGState, Metrics]:
+    """`rollout_len` steps of every env, their T * N transitions written to the buffer."""
+    T, N = config.rollout_len, config.num_envs
+    # The buffer stays out of the scan's carry; the transitions go in at once.
+    buffer = state.buffer
+    step = functools.partial(act, nets, env, config.maddpg_gumbel_temperature)
+    state, (trans, ep_return, episodes, ent) = jax.lax.scan(
+        step, state._replace(buffer=None), None, length=T)
+    trans = jax.tree.map(lambda x: x.reshape((T * N,) + x.shape[2:]), trans)
+    state = state._replace(buffer=replay.add(buffer, trans), env_steps=state.env_steps + T * N)
+    return state, {"train_return_sum": ep_return.sum(), "train_episodes": episodes.sum(),
+                   "entropy": ent.mean()}
+
+
+# ----- the losses --------------------------------------------------------------------------------
+def critic_loss(nets: Nets, params: Any, image: jax.Array, scalars: jax.Array,
+                actions: jax.Array, y: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """One critic's (Q(s, a) - y)^2 on the buffer's actions; returns (loss, Q)."""
+    q = nets.critic.apply(params, image, scalars, actions)
+    return jnp.mean((q - y) ** 2), q
+
+
+def actor_loss(nets: Nets, temperature: float, params: Any, critic_params: Any, i: jax.Array,
+               key: jax.Array, image: jax.Array, scalars: jax.Array,
+               actions: jax.Array) -> jax.Array:
+    """Agent i's loss: its relaxed action replaces its buffer action in its critic."""
+    num_agents = actions.shape[1]
+    logits = nets.agents.model.apply(params, image, scalars[:, i])
+    relaxed = gumbel_softmax(key, logits, temperature)  # [B, n]
+    mine = (jnp.arange(num_agents) == i)[None, :, None]
+    q = nets.critic.apply(critic_params, image, scalars,
+                          jnp.where(mine, relaxed[:, None], actions))
+    return -q.mean() + LOGIT_REG * jnp.mean(logits ** 2)
+
+
+def targets_of(nets: Nets, config: TrainConfig, st: MADDPGState, batch: replay.Transition,
+               key: jax.Array) -> jax.Array:
+    """y [A, B] from the target actors' hard samples on s' and the target critics."""
+    next_image, next_scal = batch.next_obs.image, scalar_inputs(batch.next_obs)  # [B, A, F]
+    next_logits = nets.agents.logits(st.target_actor_params, next_image,
+                                     next_scal.swapaxes(0, 1))  # [A, B, n]
+    next_actions = gumbel_softmax(key, next_logits, config.maddpg_gumbel_temperature)
+    next_q = critic_q(nets, st.target_critic_params, next_image, next_scal,
+                      next_actions.swapaxes(0, 1))
+    return critic_targets(batch.rewards.T, batch.terminated[None], next_q, config.gamma)
+
+
+def apply_grads(tx: optax.GradientTransformation, params: Any, grads: Any,
+                opt_state: Any) -> tuple[Any, Any]:
+    updates, opt_state = jax.vmap(tx.update)(grads, opt_state, params)
+    return optax.apply_updates(params, updates), opt_state
+
+
+# ----- one gradient step -------------------------------------------------------------------------
+def train_step(nets: Nets, config: TrainConfig, st: MADDPGState, buffer: replay.Buffer,
+               key: jax.Array) -> tuple[MADDPGState, Metrics]:
+    """Sample a batch; every critic, then every actor (with the critics just updated); Polyak."""
+    k_sample, k_next, k_actor = jax.random.split(key, 3)
+    batch = replay.sample(buffer, k_sample, config.maddpg_batch_size)
+    A, temp, tau = st.obs.direction.shape[1], config.maddpg_gumbel_temperature, config.maddpg_tau
+    image, scal = batch.obs.image, scalar_inputs(batch.obs)  # [B, A, F]
+    actions = jax.nn.one_hot(batch.actions, config.net.num_actions)  # [B, A, n]
+    y = targets_of(nets, config, st, batch, k_next)
+    critic_grad = jax.vmap(jax.value_and_grad(functools.partial(critic_loss, nets), has_aux=True),
+                           in_axes=(0, None, None, None, 0))
+    (c_loss, q), c_grads = critic_grad(st.critic_params, image, scal, actions, y)
+    critic_params, c_opt = apply_grads(nets.tx, st.critic_params, c_grads, st.critic_opt_state)
+    actor_grad = jax.vmap(jax.value_and_grad(functools.partial(actor_loss, nets, temp)),
+                          in_axes=(0, 0, 0, 0, None, None, None))
+    a_loss, a_grads = actor_grad(st.actor_params, critic_params, jnp.arange(A),
+                                 jax.random.split(k_actor, A), image, scal, actions)
+    actor_params, a_opt = apply_grads(nets.tx, st.actor_params, a_grads, st.actor_opt_state)
+    st = st._replace(
+        actor_params=actor_params, critic_params=critic_params,
+        target_actor_params=polyak(st.target_actor_params, actor_params, tau),
+        target_critic_params=polyak(st.target_critic_params, critic_params, tau),
+        actor_opt_state=a_opt, critic_opt_state=c_opt, grad_steps=st.grad_steps + 1)
+    return st, {"critic_loss": c_loss.mean(), "actor_loss": a_loss.mean(), "q_mean": q.mean()}
+
+
+_LOSSES = ("critic_loss", "actor_loss", "q_mean")
+
+
+def maddpg_update(nets: Nets, env: Any, config: TrainConfig, state: MADDPGState,
+                  _: Any = None) -> tuple[MADDPGState, Metrics]:
+    """Collect and store, then the update's gradient steps (skipped until the buffer holds a
+    batch: their metrics are NaN)."""
+    state, roll = collect_and_store(nets, env, config, state)
+    buffer = state.buffer
+    ready = buffer.size >= config.maddpg_batch_size
+    nan_metrics = {k: jnp.float32(jnp.nan) for k in _LOSSES}
+
+    def grad_step(st, key):
+        return jax.lax.cond(ready, lambda: train_step(nets, config, st, buffer, key),
+                            lambda: (st, nan_metrics))
+
+    # The buffer stays out of the carry (it is only read here): no select copies it.
+    key, k_train = jax.random.split(state.key)
+    state, m = jax.lax.scan(grad_step, state._replace(key=key, buffer=None),
+                            jax.random.split(k_train, gradient_steps_per_update(config)))
+    state = state._replace(buffer=buffer)
+    finite = jnp.isfinite(jnp.stack([m["critic_loss"], m["actor_loss"]])).all()
+    metrics = {k: v.mean() for k, v in m.items()}
+    metrics.update(roll, loss_finite=finite | ~ready)
+    return state._replace(updates=state.updates + 1), metrics
+
+
 def make_maddpg(config: TrainConfig) -> Learner:
     config = config.validate()
     base_env = config.make_env()
-    env = jaxja_envs.EpisodeStats(jaxja_envs.AutoReset(base_env))
-    A, N, T = base_env.num_agents, config.num_envs, config.rollout_len
-    B, n_act = config.maddpg_batch_size, config.net.num_actions
-    G = gradient_steps_per_update(config)
-    capacity = config.maddpg_buffer_episodes * base_env.max_steps
-    gamma, tau, temp = config.gamma, config.maddpg_tau, config.maddpg_gumbel_temperature
-    agents = FeedForwardAgents(config.net, A)
-    critic = CentralCritic(config.net)
-    tx = make_optimizer(config)
+    env = training_env(base_env)
+    agents = FeedForwardAgents(config.net, base_env.num_agents)
+    nets = Nets(agents, CentralCritic(config.net),
+                make_optimizer(config.maddpg_lr, config.max_grad_norm))
     evaluate = make_evaluate(base_env, agents, config.eval_episodes)
+    update = functools.partial(maddpg_update, nets, env, config)
+    policy_params = lambda s: s.actor_params  # noqa: E731
 
-    def actor_logits(params, obs_a):
-        return agents.logits(params, obs_a.image[0], scalar_inputs(obs_a))
+    def chunk(state: MADDPGState) -> tuple[MADDPGState, Metrics]:
+        state, metrics = run_chunk(update, evaluate, policy_params, config.updates_per_chunk,
+                                   state, nan_mean=_LOSSES)
+        nan = jnp.float32(jnp.nan)
+        metrics.update(ja_bonus=nan, divergence=nan, grad_steps=state.grad_steps,
+                       buffer_size=state.buffer.size)
+        return state, metrics
 
-    def critic_q(params, image, scalars, actions):
-        """Stacked critics [A] on a shared input: image [B, ...], scalars [B, A, F],
-        actions [B, A, n] or per critic [A, B, A, n] (then vmapped too)."""
-        axis = 0 if actions.ndim == 4 else None
-        return jax.vmap(critic.apply, in_axes=(0, None, None, axis))(
-            params, image, scalars, actions)
-
-    def init(key: jax.Array) -> MADDPGState:
-        k_env, k_actor, k_critic, key = jax.random.split(key, 4)
-        obs, env_state = jax.vmap(env.reset)(jax.random.split(k_env, N))
-        obs_a = agent_major(obs)
-        image, scal = obs_a.image[0], scalar_inputs(obs_a)  # [N, ...], [A, N, F]
-        actor_params = agents.init(k_actor, image, scal)
-        critic_params = jax.vmap(critic.init, in_axes=(0, None, None, None))(
-            jax.random.split(k_critic, A), image, scal.swapaxes(0, 1),
-            jnp.zeros((N, A, n_act)))
-        example = replay.make_transitions(
-            obs, jnp.zeros((N, A), jnp.int32), jnp.zeros((N, A)),
-            {"final_obs": obs, "terminated": jnp.zeros((N,), bool)})
-        buffer = replay.init(capacity, jax.tree.map(lambda x: x[0], example))
-        return MADDPGState(
-            actor_params=actor_params, critic_params=critic_params,
-            target_actor_params=actor_params, target_critic_params=critic_params,
-            actor_opt_state=jax.vmap(tx.init)(actor_params),
-            critic_opt_state=jax.vmap(tx.init)(critic_params), buffer=buffer,
-            env_state=env_state, obs=obs, key=key, env_steps=jnp.int32(0),
-            updates=jnp.int32(0), grad_steps=jnp.int32(0))
-
-    # ----- acting ------------------------------------------------------------------------------
-    def rollout(state: MADDPGState) -> tuple[MADDPGState, dict[str, jax.Array]]:
-        def step(st: MADDPGState, _):
-            key, k_act, k_env = jax.random.split(st.key, 3)
-            logits = actor_logits(st.actor_params, agent_major(st.obs))  # [A, N, n]
-            actions = jnp.argmax(gumbel_softmax(k_act, logits, temp), -1).astype(jnp.int32)
-            obs, env_state, reward, done, info = jax.vmap(env.step)(
-                jax.random.split(k_env, N), st.env_state, actions.T)
-            trans = replay.make_transitions(st.obs, actions.T, reward, info)
-            ep = info["episode"]
-            out = (trans, (ep["returns"].sum(-1) * done).sum(), done.sum(),
-                   entropy(logits).mean())
-            return st._replace(env_state=env_state, obs=obs, key=key), out
-
-        # The buffer stays out of the scan's carry; the T * N transitions go in at once.
-        buffer = state.buffer
-        state, (trans, ep_return, episodes, ent) = jax.lax.scan(
-            step, state._replace(buffer=None), None, length=T)
-        trans = jax.tree.map(lambda x: x.reshape((T * N,) + x.shape[2:]), trans)
-        state = state._replace(buffer=replay.add(buffer, trans),
-                               env_steps=state.env_steps + T * N)
-        return state, {"train_return_sum": ep_return.sum(), "train_episodes": episodes.sum(),
-                       "entropy": ent.mean()}
-
-    # ----- learning ----------------------------------------------------------------------------
-    def critic_loss(params, image, scalars, actions, y):
-        q = critic.apply(params, image, scalars, actions)
-        return jnp.mean((q - y) ** 2), q
-
-    def actor_loss(params, critic_params, i, key, image, scalars, actions):
-        """Agent i's loss: its relaxed action replaces its buffer action in its critic."""
-        logits = agents.model.apply(params, image, scalars[:, i])
-        relaxed = gumbel_softmax(key, logits, temp)  # [B, n]
-        mine = (jnp.arange(A) == i)[None, :, None]
-        q = critic.apply(critic_params, image, scalars, jnp.where(mine, relaxed[:, None],
-                                                                  actions))
-        return -q.mean() + LOGIT_REG * jnp.mean(logits ** 2)
-
-    critic_grad = jax.vmap(jax.value_and_grad(critic_loss, has_aux=True),
-                           in_axes=(0, None, None, None, 0))
-    actor_grad = jax.vmap(jax.value_and_grad(actor_loss),
-                          in_axes=(0, 0, 0, 0, None, None, None))
-
-    def train_step(st: MADDPGState, buffer: replay.Buffer, key: jax.Array):
-        k_sample, k_next, k_actor = jax.random.split(key, 3)
-        batch = replay.sample(buffer, k_sample, B)
-        image, next_image = batch.obs.image, batch.next_obs.image
-        scal, next_scal = scalar_inputs(batch.obs), scalar_inputs(batch.next_obs)  # [B, A, F]
-        actions = jax.nn.one_hot(batch.actions, n_act)  # [B, A, n]
-
-        next_logits = agents.logits(st.target_actor_params, next_image,
-                                    next_scal.swapaxes(0, 1))  # [A, B, n]
-        next_actions = gumbel_softmax(k_next, next_logits, temp).swapaxes(0, 1)
-        next_q = critic_q(st.target_critic_params, next_image, next_scal, next_actions)
-        y = critic_targets(batch.rewards.T, batch.terminated[None], next_q, gamma)  # [A, B]
-        (c_loss, q), c_grads = critic_grad(st.critic_params, image, scal, actions, y)
-        c_updates, c_opt = jax.vmap(tx.update)(c_grads, st.critic_opt_state, st.critic_params)
-        critic_params = optax.apply_updates(st.critic_params, c_updates)
-
-        a_loss, a_grads = actor_grad(st.actor_params, critic_params, jnp.arange(A),
-                                     jax.random.split(k_actor, A), image, scal, actions)
-        a_updates, a_opt = jax.vmap(tx.update)(a_grads, st.actor_opt_state, st.actor_params)
-        actor_params = optax.apply_updates(st.actor_params, a_updates)
-
-        st = st._replace(
-            actor_params=actor_params, critic_params=critic_params,
-            target_actor_params=polyak(st.target_actor_params, actor_params, tau),
-            target_critic_params=polyak(st.target_critic_params, critic_params, tau),
-            actor_opt_state=a_opt, critic_opt_state=c_opt, grad_steps=st.grad_steps + 1)
-        return st, {"critic_loss": c_loss.mean(), "actor_loss": a_loss.mean(),
-                    "q_mean": q.mean()}
-
-    nan_metrics = {k: jnp.float32(jnp.nan) for k in ("critic_loss", "actor_loss", "q_mean")}
-
-    def update(state: MADDPGState, _):
-        state, roll = rollout(state)
-        buffer = state.buffer
-        ready = buffer.size >= B  # learning starts once the buffer holds a batch
-
-        def grad_step(st, key):
-            return jax.lax.cond(ready, lambda: train_step(st, buffer, key),
-                                lambda: (st, nan_metrics))
-
-        # The buffer stays out of the carry (it is only read here): no select copies it.
-        key, k_train = jax.random.split(state.key)
-        state, m = jax.lax.scan(grad_step, state._replace(key=key, buffer=None),
-                                jax.random.split(k_train, G))
-        state = state._replace(buffer=buffer)
-        finite = jnp.isfinite(jnp.stack([m["critic_loss"], m["actor_loss"]])).all()
-        metrics = {k: v.mean() for k, v in m.items()}  # NaN where the steps were skipped
-        metrics.update(roll, loss_finite=finite | ~ready)
-        return state._replace(updates=state.updates + 1), metrics
-
-    def chunk(state: MADDPGState) -> tuple[MADDPGState, dict[str, jax.Array]]:
-        first_update = state.updates
-        state, m = jax.lax.scan(update, state, None, length=config.updates_per_chunk)
-        bad = ~m["loss_finite"]
-        key, k_eval = jax.random.split(state.key)
-        metrics = {k: jnp.nanmean(m[k]) for k in ("critic_loss", "actor_loss", "q_mean")}
-        metrics["entropy"] = m["entropy"].mean()
-        metrics["train_return"] = m["train_return_sum"].sum() / jnp.maximum(
-            m["train_episodes"].sum(), 1)
-        metrics["train_episodes"] = m["train_episodes"].sum()
-        metrics["ja_bonus"] = metrics["divergence"] = jnp.float32(jnp.nan)
-        metrics["first_nonfinite_update"] = jnp.where(
-            bad.any(), first_update + jnp.argmax(bad), -1)
-        metrics["grad_steps"] = state.grad_steps
-        metrics["buffer_size"] = state.buffer.size
-        metrics.update(evaluate(state.actor_params, k_eval))
-        metrics["env_steps"] = state.env_steps
-        return state._replace(key=key), metrics
-
-    return Learner(config=config, env=base_env, agents=agents, init=init, chunk=chunk,
-                   evaluate=evaluate, policy_params=lambda s: s.actor_params)
+    return Learner(config=config, env=base_env, agents=agents,
+                   init=functools.partial(init_state, nets, env, config), chunk=chunk,
+                   evaluate=evaluate, policy_params=policy_params)

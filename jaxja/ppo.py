@@ -1,15 +1,21 @@
-"""Independent recurrent PPO with the joint-attention bonus, as pure functions.
+"""Independent recurrent PPO with the joint-attention bonus, as module-level pure functions.
 
-`make_ppo(config)` returns a `Learner`: `init(key) -> state` and `chunk(state) ->
-(state, metrics)`, which runs `config.updates_per_chunk` updates and one greedy evaluation.
-Each update: a rollout `scan` of `rollout_len` steps over `num_envs` auto-resetting envs, the
-joint-attention bonus from the stored attention maps (no network rerun), GAE, then epochs and
-minibatches of whole sequences as nested `scan`s. Agents share no parameters: parameters and
+One update, in the order `ppo_update` runs it:
+
+1. `collect_trajectory`: a rollout `scan` of `rollout_len` steps over `num_envs`
+   auto-resetting envs, storing the attention maps the policy produced;
+2. `add_bonus`: env rewards plus beta * r_JA, from the stored maps (no network rerun);
+3. `advantages`: GAE, bootstrapping time-outs from their final observation;
+4. `run_epochs`: epochs of minibatches of whole sequences (nested `scan`s), each a step of
+   Adam on `ppo_loss`.
+
+`make_ppo(config)` wires them into a `Learner`. Agents share no parameters: parameters and
 optimiser states are stacked on a leading agent axis and everything is vmapped over it.
 """
 
 from __future__ import annotations
 
+import functools
 from typing import Any, NamedTuple
 
 import distrax
@@ -17,12 +23,12 @@ import jax
 import jax.numpy as jnp
 import optax
 
-import jaxja_envs
 from jaxja import bonus
 from jaxja.agents_io import add_time, agent_major
 from jaxja.config import TrainConfig
 from jaxja.evaluation import make_evaluate
 from jaxja.gae import gae
+from jaxja.learner import Learner, Metrics, make_optimizer, run_chunk, training_env
 from jaxja.policy import Agents
 
 
@@ -54,176 +60,217 @@ class Rollout(NamedTuple):
     episodes: jax.Array  # [T] finished episodes
 
 
-class Learner(NamedTuple):
-    config: TrainConfig
-    env: Any
-    agents: Any
-    init: Any
-    chunk: Any
-    evaluate: Any
-    policy_params: Any  # state -> the parameters greedy evaluation uses
-    parts: dict = {}  # the learner's inner functions, for tests and notebooks
+class TrainRewards(NamedTuple):
+    rewards: jax.Array  # [A, T, N] what PPO trains on
+    ja_bonus: jax.Array  # mean r_JA (NaN without attention)
+    divergence: jax.Array  # mean pairwise divergence (NaN without attention)
+    beta: jax.Array
 
 
-def make_optimizer(config: TrainConfig) -> optax.GradientTransformation:
-    return optax.chain(optax.clip_by_global_norm(config.max_grad_norm),
-                       optax.adam(config.lr, eps=1e-5))
+class Batch(NamedTuple):
+    """Sequences to learn from: fields [A, T, N, ...] but carry0 [A, N, ...], starts [T, N]."""
+
+    carry0: Any  # recurrent states before each sequence's first step
+    obs: Any
+    starts: jax.Array
+    actions: jax.Array
+    log_probs: jax.Array
+    values: jax.Array
+    advantages: jax.Array
+    targets: jax.Array
+
+
+# Over agents; the episode starts are shared.
+_AGENT_AXES = Batch(carry0=0, obs=0, starts=None, actions=0, log_probs=0, values=0,
+                    advantages=0, targets=0)
+
+
+def init_state(env: Any, agents: Agents, tx: optax.GradientTransformation, num_envs: int,
+               key: jax.Array) -> PPOState:
+    k_env, k_net, key = jax.random.split(key, 3)
+    obs, env_state = jax.vmap(env.reset)(jax.random.split(k_env, num_envs))
+    params = agents.init(k_net, agent_major(obs))
+    return PPOState(params=params, opt_state=jax.vmap(tx.init)(params), env_state=env_state,
+                    obs=obs, starts=jnp.ones((num_envs,), bool),
+                    carry=agents.initial_carry(num_envs), key=key, env_steps=jnp.int32(0),
+                    updates=jnp.int32(0))
+
+
+# ----- 1. acting ---------------------------------------------------------------------------------
+def _rollout_step(env: Any, agents: Agents, st: PPOState, _) -> tuple[PPOState, Rollout]:
+    """One vectorised step of every env; the Rollout fields come out time-major."""
+    A, N = agents.num_agents, st.starts.shape[0]
+    key, k_act, k_env = jax.random.split(st.key, 3)
+    carry, logits, values, maps = agents.apply(st.params, st.carry, add_time(agent_major(st.obs)),
+                                               st.starts[None])
+    actions, log_probs = agents.sample(k_act, logits[:, 0])
+    obs, env_state, reward, done, info = jax.vmap(env.step)(
+        jax.random.split(k_env, N), st.env_state, actions.T)
+
+    # A time-out bootstraps from its final observation; the value net is run on it only on
+    # steps where some env timed out.
+    def final_value():
+        return agents.value(st.params, carry, add_time(agent_major(info["final_obs"])),
+                            jnp.zeros((1, N), bool))[:, 0]
+
+    final_values = jax.lax.cond(info["truncated"].any(), final_value, lambda: jnp.zeros((A, N)))
+    ep = info["episode"]
+    out = Rollout(obs=agent_major(st.obs), starts=st.starts, actions=actions,
+                  log_probs=log_probs, values=values[:, 0], final_values=final_values,
+                  rewards=reward.T, terminated=info["terminated"], truncated=info["truncated"],
+                  done=done, maps=None if maps is None else maps[:, 0],
+                  episode_return=(ep["returns"].sum(-1) * done).sum(), episodes=done.sum())
+    return st._replace(env_state=env_state, obs=obs, starts=done, carry=carry, key=key), out
+
+
+_PER_AGENT = ("obs", "actions", "log_probs", "values", "final_values", "rewards", "maps")
+
+
+def collect_trajectory(env: Any, agents: Agents, num_steps: int,
+                       state: PPOState) -> tuple[PPOState, Rollout]:
+    """`num_steps` steps of every env: (the state after them, the trajectory, agent axis
+    first for the per-agent fields)."""
+    state, traj = jax.lax.scan(functools.partial(_rollout_step, env, agents), state, None,
+                               length=num_steps)
+    traj = traj._replace(**{f: jax.tree.map(lambda x: x.swapaxes(0, 1), getattr(traj, f))
+                            for f in _PER_AGENT})
+    num_envs = state.starts.shape[0]
+    return state._replace(env_steps=state.env_steps + num_steps * num_envs), traj
+
+
+# ----- 2. the bonus ------------------------------------------------------------------------------
+def add_bonus(config: TrainConfig, traj: Rollout, env_steps: jax.Array) -> TrainRewards:
+    """Env rewards plus beta * r_JA for 'ja' (beta at `env_steps`); r_JA and the divergence
+    are logged for 'attention' too."""
+    if traj.maps is None:
+        nan = jnp.float32(jnp.nan)
+        return TrainRewards(traj.rewards, nan, nan, jnp.float32(0.0))
+    per_step = traj.maps.transpose(1, 2, 0, 3, 4)  # [T, N, A, H, W]
+    r_ja = bonus.ja_bonus(per_step, config.divergence, config.aggregation,
+                          config.clip_threshold).transpose(2, 0, 1)  # [A, T, N]
+    div = bonus.mean_pairwise_divergence(per_step, config.divergence, config.clip_threshold)
+    beta = bonus.beta_schedule(env_steps, config.beta_max, config.beta_warmup_steps)
+    beta = beta if config.method == "ja" else jnp.float32(0.0)
+    return TrainRewards(traj.rewards + beta * r_ja, r_ja.mean(), div.mean(), beta)
+
+
+# ----- 3. advantages -----------------------------------------------------------------------------
+def advantages(config: TrainConfig, traj: Rollout, rewards: jax.Array,
+               last_values: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """(advantages, value targets) [A, T, N] by GAE; `last_values` [A, 1, N] is the value of
+    the observation after the last step. A time-out bootstraps from its final observation."""
+    next_values = jnp.concatenate([traj.values[:, 1:], last_values], axis=1)
+    next_values = jnp.where(traj.truncated[None], traj.final_values, next_values)
+    return jax.vmap(gae, in_axes=(0, 0, 0, None, None, None, None))(
+        rewards, traj.values, next_values, traj.terminated, traj.done, config.gamma,
+        config.gae_lambda)
+
+
+# ----- 4. learning -------------------------------------------------------------------------------
+def ppo_loss(model: Any, config: TrainConfig, params: Any,
+             batch: Batch) -> tuple[jax.Array, Metrics]:
+    """One agent's clipped PPO loss on `batch` (its fields without the agent axis)."""
+    _, (logits, values, _) = model.apply(params, batch.carry0, batch.obs, batch.starts)
+    dist = distrax.Categorical(logits=logits)
+    log_probs = dist.log_prob(batch.actions)
+    entropy = dist.entropy().mean()
+    ratio = jnp.exp(log_probs - batch.log_probs)
+    adv = batch.advantages
+    adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+    clipped = jnp.clip(ratio, 1 - config.clip_eps, 1 + config.clip_eps)
+    pg_loss = -jnp.minimum(ratio * adv, clipped * adv).mean()
+    old = batch.values
+    v_clip = old + jnp.clip(values - old, -config.clip_eps, config.clip_eps)
+    v_loss = 0.5 * jnp.maximum((values - batch.targets) ** 2,
+                               (v_clip - batch.targets) ** 2).mean()
+    loss = pg_loss + config.vf_coef * v_loss - config.ent_coef * entropy
+    aux = {"policy_loss": pg_loss, "value_loss": v_loss, "entropy": entropy,
+           "approx_kl": ((ratio - 1) - jnp.log(ratio)).mean(),
+           "clip_frac": (jnp.abs(ratio - 1) > config.clip_eps).mean(), "loss": loss}
+    return loss, aux
+
+
+def loss_grads(model: Any, config: TrainConfig, params: Any,
+               batch: Batch) -> tuple[Any, Metrics]:
+    """Every agent's gradient of `ppo_loss` (stacked params, batch fields [A, ...])."""
+    grad = jax.grad(functools.partial(ppo_loss, model, config), has_aux=True)
+    return jax.vmap(grad, in_axes=(0, _AGENT_AXES))(params, batch)
+
+
+def select_envs(batch: Batch, idx: jax.Array) -> Batch:
+    """The sequences of envs `idx`."""
+    pick = lambda x: jnp.take(x, idx, axis=2)  # noqa: E731  [A, T, N, ...]
+    return Batch(carry0=jax.tree.map(lambda x: jnp.take(x, idx, axis=1), batch.carry0),
+                 obs=jax.tree.map(pick, batch.obs), starts=batch.starts[:, idx],
+                 actions=pick(batch.actions), log_probs=pick(batch.log_probs),
+                 values=pick(batch.values), advantages=pick(batch.advantages),
+                 targets=pick(batch.targets))
+
+
+def run_epochs(model: Any, tx: optax.GradientTransformation, config: TrainConfig, params: Any,
+               opt_state: Any, data: Batch, key: jax.Array) -> tuple[Any, Any, Metrics]:
+    """`num_epochs` passes over the envs' sequences in `num_minibatches` random minibatches,
+    one Adam step each; the loss terms come out stacked [epochs, minibatches]."""
+    num_envs = data.starts.shape[1]
+    mb = num_envs // config.num_minibatches
+
+    def minibatch(carry, idx):
+        params, opt_state = carry
+        grads, aux = loss_grads(model, config, params, select_envs(data, idx))
+        updates, opt_state = jax.vmap(tx.update)(grads, opt_state, params)
+        return (optax.apply_updates(params, updates), opt_state), aux
+
+    def epoch(carry, key):
+        perm = jax.random.permutation(key, num_envs).reshape(config.num_minibatches, mb)
+        return jax.lax.scan(minibatch, carry, perm)
+
+    (params, opt_state), aux = jax.lax.scan(epoch, (params, opt_state),
+                                            jax.random.split(key, config.num_epochs))
+    return params, opt_state, aux
+
+
+def ppo_update(env: Any, agents: Agents, tx: optax.GradientTransformation, config: TrainConfig,
+               state: PPOState, _: Any = None) -> tuple[PPOState, Metrics]:
+    """One update: collect, add the bonus, advantages, epochs of minibatches."""
+    start = state
+    state, traj = collect_trajectory(env, agents, config.rollout_len, state)
+    train = add_bonus(config, traj, start.env_steps)
+    last_values = agents.value(state.params, state.carry, add_time(agent_major(state.obs)),
+                               state.starts[None])
+    adv, targets = advantages(config, traj, train.rewards, last_values)
+    data = Batch(carry0=start.carry, obs=traj.obs, starts=traj.starts, actions=traj.actions,
+                 log_probs=traj.log_probs, values=traj.values, advantages=adv, targets=targets)
+    key, k_epochs = jax.random.split(state.key)
+    params, opt_state, aux = run_epochs(agents.model, tx, config, state.params, state.opt_state,
+                                        data, k_epochs)
+    metrics = {k: v.mean() for k, v in aux.items()}
+    finite = jnp.isfinite(jnp.stack([aux["loss"].sum(), aux["value_loss"].sum()])).all()
+    metrics.update(train_return_sum=traj.episode_return.sum(),
+                   train_episodes=traj.episodes.sum(), ja_bonus=train.ja_bonus,
+                   divergence=train.divergence, beta=train.beta,
+                   env_reward=traj.rewards.sum(0).mean(), loss_finite=finite)
+    state = state._replace(params=params, opt_state=opt_state, key=key,
+                           updates=state.updates + 1)
+    return state, metrics
+
+
+def ppo_optimizer(config: TrainConfig) -> optax.GradientTransformation:
+    """Adam with eps 1e-5 (PPO's usual choice) after gradient clipping."""
+    return make_optimizer(config.lr, config.max_grad_norm, eps=1e-5)
 
 
 def make_ppo(config: TrainConfig) -> Learner:
     config = config.validate()
     base_env = config.make_env()
-    env = jaxja_envs.EpisodeStats(jaxja_envs.AutoReset(base_env))
-    A, N, T = base_env.num_agents, config.num_envs, config.rollout_len
-    agents = Agents(config.method, config.net, A)
-    tx = make_optimizer(config)
+    env = training_env(base_env)
+    agents = Agents(config.method, config.net, base_env.num_agents)
+    tx = ppo_optimizer(config)
     evaluate = make_evaluate(base_env, agents, config.eval_episodes, config.divergence,
                              config.aggregation, config.clip_threshold)
-
-    def init(key: jax.Array) -> PPOState:
-        k_env, k_net, key = jax.random.split(key, 3)
-        obs, env_state = jax.vmap(env.reset)(jax.random.split(k_env, N))
-        params = agents.init(k_net, agent_major(obs))
-        return PPOState(params=params, opt_state=jax.vmap(tx.init)(params),
-                        env_state=env_state, obs=obs, starts=jnp.ones((N,), bool),
-                        carry=agents.initial_carry(N), key=key,
-                        env_steps=jnp.int32(0), updates=jnp.int32(0))
-
-    # ----- acting ------------------------------------------------------------------------------
-    def rollout(state: PPOState) -> tuple[PPOState, Rollout]:
-        def step(st: PPOState, _):
-            key, k_act, k_env = jax.random.split(st.key, 3)
-            obs_a = agent_major(st.obs)
-            carry, logits, values, maps = agents.apply(st.params, st.carry, add_time(obs_a),
-                                                       st.starts[None])
-            actions, log_probs = agents.sample(k_act, logits[:, 0])
-            obs, env_state, reward, done, info = jax.vmap(env.step)(
-                jax.random.split(k_env, N), st.env_state, actions.T)
-
-            # A time-out bootstraps from its final observation; the value net is run on it
-            # only on steps where some env timed out.
-            def final_value():
-                return agents.value(st.params, carry, add_time(agent_major(info["final_obs"])),
-                                    jnp.zeros((1, N), bool))[:, 0]
-
-            final_values = jax.lax.cond(info["truncated"].any(), final_value,
-                                        lambda: jnp.zeros((A, N)))
-            ep = info["episode"]
-            out = Rollout(obs=obs_a, starts=st.starts, actions=actions, log_probs=log_probs,
-                          values=values[:, 0], final_values=final_values, rewards=reward.T,
-                          terminated=info["terminated"], truncated=info["truncated"],
-                          done=done, maps=None if maps is None else maps[:, 0],
-                          episode_return=(ep["returns"].sum(-1) * done).sum(),
-                          episodes=done.sum())
-            st = st._replace(env_state=env_state, obs=obs, starts=done, carry=carry, key=key)
-            return st, out
-
-        start = state
-        state, traj = jax.lax.scan(step, state, None, length=T)
-        # scan stacks time first: put the agent axis first for the per-agent fields.
-        traj = traj._replace(**{f: jax.tree.map(lambda x: x.swapaxes(0, 1), getattr(traj, f))
-                                for f in ("obs", "actions", "log_probs", "values",
-                                          "final_values", "rewards", "maps")})
-        state = state._replace(env_steps=state.env_steps + T * N)
-        return start, state, traj
-
-    # ----- learning ----------------------------------------------------------------------------
-    def train_rewards(traj: Rollout, env_steps: jax.Array):
-        """Env rewards plus beta * r_JA for 'ja'; r_JA and the divergence for logging."""
-        if traj.maps is None:
-            nan = jnp.float32(jnp.nan)
-            return traj.rewards, nan, nan, jnp.float32(0.0)
-        per_step = traj.maps.transpose(1, 2, 0, 3, 4)  # [T, N, A, H, W]
-        r_ja = bonus.ja_bonus(per_step, config.divergence, config.aggregation,
-                              config.clip_threshold).transpose(2, 0, 1)  # [A, T, N]
-        div = bonus.mean_pairwise_divergence(per_step, config.divergence,
-                                             config.clip_threshold)
-        beta = bonus.beta_schedule(env_steps, config.beta_max, config.beta_warmup_steps)
-        beta = beta if config.method == "ja" else jnp.float32(0.0)
-        return traj.rewards + beta * r_ja, r_ja.mean(), div.mean(), beta
-
-    def loss_fn(params, carry0, obs, starts, actions, old_log_probs, old_values, adv, targets):
-        _, (logits, values, _) = agents.model.apply(params, carry0, obs, starts)
-        dist = distrax.Categorical(logits=logits)
-        log_probs = dist.log_prob(actions)
-        entropy = dist.entropy().mean()
-        ratio = jnp.exp(log_probs - old_log_probs)
-        adv = (adv - adv.mean()) / (adv.std() + 1e-8)
-        clipped = jnp.clip(ratio, 1 - config.clip_eps, 1 + config.clip_eps)
-        pg_loss = -jnp.minimum(ratio * adv, clipped * adv).mean()
-        v_clip = old_values + jnp.clip(values - old_values, -config.clip_eps, config.clip_eps)
-        v_loss = 0.5 * jnp.maximum((values - targets) ** 2, (v_clip - targets) ** 2).mean()
-        loss = pg_loss + config.vf_coef * v_loss - config.ent_coef * entropy
-        aux = {"policy_loss": pg_loss, "value_loss": v_loss, "entropy": entropy,
-               "approx_kl": ((ratio - 1) - jnp.log(ratio)).mean(),
-               "clip_frac": (jnp.abs(ratio - 1) > config.clip_eps).mean(), "loss": loss}
-        return loss, aux
-
-    # Over agents; the episode starts are shared.
-    grad_fn = jax.vmap(jax.grad(loss_fn, has_aux=True), in_axes=(0, 0, 0, None, 0, 0, 0, 0, 0))
-
-    def update(state: PPOState, _):
-        start, state, traj = rollout(state)
-        rewards, r_ja, div, beta = train_rewards(traj, start.env_steps)
-        last_values = agents.value(state.params, state.carry, add_time(agent_major(state.obs)),
-                                   state.starts[None])
-        next_values = jnp.concatenate([traj.values[:, 1:], last_values], axis=1)
-        next_values = jnp.where(traj.truncated[None], traj.final_values, next_values)
-        adv, targets = jax.vmap(gae, in_axes=(0, 0, 0, None, None, None, None))(
-            rewards, traj.values, next_values, traj.terminated, traj.done, config.gamma,
-            config.gae_lambda)
-        data = (start.carry, traj.obs, traj.actions, traj.log_probs, traj.values, adv,
-                targets)
-        mb = N // config.num_minibatches
-
-        def epoch(carry, key):
-            params, opt_state = carry
-            perm = jax.random.permutation(key, N).reshape(config.num_minibatches, mb)
-
-            def minibatch(carry, idx):
-                params, opt_state = carry
-                carry0, obs, actions, logp, values, a, tg = data
-                pick = lambda x: jnp.take(x, idx, axis=2)  # noqa: E731  [A, T, N, ...]
-                grads, aux = grad_fn(
-                    params, jax.tree.map(lambda x: jnp.take(x, idx, axis=1), carry0),
-                    jax.tree.map(pick, obs), traj.starts[:, idx], pick(actions), pick(logp),
-                    pick(values), pick(a), pick(tg))
-                updates, opt_state = jax.vmap(tx.update)(grads, opt_state, params)
-                return (optax.apply_updates(params, updates), opt_state), aux
-
-            return jax.lax.scan(minibatch, (params, opt_state), perm)
-
-        key, k_epochs = jax.random.split(state.key)
-        (params, opt_state), aux = jax.lax.scan(
-            epoch, (state.params, state.opt_state), jax.random.split(k_epochs, config.num_epochs))
-        metrics = {k: v.mean() for k, v in aux.items()}
-        metrics.update(train_return_sum=traj.episode_return.sum(), train_episodes=traj.episodes
-                       .sum(), ja_bonus=r_ja, divergence=div, beta=beta,
-                       env_reward=traj.rewards.sum(0).mean(),
-                       loss_finite=jnp.isfinite(jnp.stack([aux["loss"].sum(),
-                                                           aux["value_loss"].sum()])).all())
-        state = state._replace(params=params, opt_state=opt_state, key=key,
-                               updates=state.updates + 1)
-        return state, metrics
-
-    def chunk(state: PPOState) -> tuple[PPOState, dict[str, jax.Array]]:
-        first_update = state.updates
-        state, m = jax.lax.scan(update, state, None, length=config.updates_per_chunk)
-        bad = ~m["loss_finite"]
-        key, k_eval = jax.random.split(state.key)
-        metrics = {k: jnp.nanmean(v) if k in ("ja_bonus", "divergence") else v.mean()
-                   for k, v in m.items() if k not in ("train_return_sum", "train_episodes",
-                                                      "loss_finite")}
-        metrics["train_return"] = m["train_return_sum"].sum() / jnp.maximum(
-            m["train_episodes"].sum(), 1)
-        metrics["train_episodes"] = m["train_episodes"].sum()
-        metrics["first_nonfinite_update"] = jnp.where(
-            bad.any(), first_update + jnp.argmax(bad), -1)
-        metrics.update(evaluate(state.params, k_eval))
-        metrics["env_steps"] = state.env_steps
-        return state._replace(key=key), metrics
-
-    return Learner(config=config, env=base_env, agents=agents, init=init, chunk=chunk,
-                   evaluate=evaluate, policy_params=lambda s: s.params,
-                   parts=dict(rollout=rollout, update=update, train_rewards=train_rewards,
-                              grad=grad_fn, loss=loss_fn))
+    update = functools.partial(ppo_update, env, agents, tx, config)
+    policy_params = lambda s: s.params  # noqa: E731
+    chunk = functools.partial(run_chunk, update, evaluate, policy_params,
+                              config.updates_per_chunk, nan_mean=("ja_bonus", "divergence"))
+    return Learner(config=config, env=base_env, agents=agents,
+                   init=functools.partial(init_state, env, agents, tx, config.num_envs),
+                   chunk=chunk, evaluate=evaluate, policy_params=policy_params)

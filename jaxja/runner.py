@@ -21,6 +21,7 @@ from tqdm.auto import tqdm
 
 from jaxja.checkpoints import Checkpoints
 from jaxja.config import TrainConfig
+from jaxja.learner import make_learner
 from jaxja.plots import plot_runs, read_metrics
 
 FIRST_COLUMNS = ("seed", "chunk", "env_steps", "eval_return", "train_return", "ja_bonus",
@@ -33,14 +34,6 @@ class NonFiniteLossError(RuntimeError):
 
 class RunDirError(RuntimeError):
     pass
-
-
-def make_learner(config: TrainConfig) -> Any:
-    if config.method == "maddpg":
-        from jaxja.maddpg import make_maddpg
-        return make_maddpg(config)
-    from jaxja.ppo import make_ppo
-    return make_ppo(config)
 
 
 def seed_keys(seed: int, num_seeds: int) -> jax.Array:

@@ -11,11 +11,10 @@ from typing import Any
 import jax
 
 from jaxja.config import TrainConfig
+from jaxja.learner import make_learner
 
 
 def make_train(config: TrainConfig):
-    from jaxja.runner import make_learner
-
     learner = make_learner(config)
 
     def train(key: jax.Array) -> tuple[Any, dict[str, jax.Array]]:

@@ -9,31 +9,18 @@ directory) prints one `error:` line and exits with code 2, before anything compi
 """
 
 import argparse
-import ast
 import dataclasses
 import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from jaxja_envs.overrides import parse_overrides
 from jaxja_envs.registry import make, registered
 
 
 def _settings(env) -> str:
     return ", ".join(f"{f.name}={getattr(env, f.name)!r}" for f in dataclasses.fields(env))
-
-
-def _parse_set(items: Sequence[str]) -> dict:
-    out = {}
-    for item in items:
-        name, sep, value = item.partition("=")
-        if not sep or not name.isidentifier():
-            raise ValueError(f"--set expects NAME=VALUE (e.g. size=8), got {item!r}")
-        try:
-            out[name] = ast.literal_eval(value)
-        except (ValueError, SyntaxError):
-            out[name] = value
-    return out
 
 
 def _list(args: argparse.Namespace) -> int:
@@ -63,7 +50,7 @@ def _render(args: argparse.Namespace) -> int:
         raise ValueError(f"--tile must be >= 3, got {args.tile}")
     if not args.fps > 0:
         raise ValueError(f"--fps must be > 0, got {args.fps}")
-    env = make(args.env, **_parse_set(args.set))
+    env = make(args.env, **parse_overrides(args.set, "--set"))
 
     import jax  # after the checks: bad input fails without starting JAX
 

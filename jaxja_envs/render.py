@@ -24,6 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxja_envs import constants as C
+from jaxja_envs.rollout import rollout as rollout_primitive
 from jaxja_envs.types import Observation
 from jaxja_envs.wrappers import AutoReset
 
@@ -388,19 +389,15 @@ def _build_rollout(env: Any, steps: int, policy: Callable | None):
     stepper = env if _has_autoreset(env) else AutoReset(env)
     act = random_policy(env) if policy is None else policy
 
+    def batched(carry, obs, first, key):  # the primitive's batch of one env
+        one = jax.tree.map(lambda x: x[0], obs)
+        return carry, jnp.asarray(act(key, one), jnp.int32)[None], ()
+
     def run(key):
-        reset_key, key = jax.random.split(key)
-        obs0, state = stepper.reset(reset_key)
-
-        def body(carry, k):
-            obs, state = carry
-            k_act, k_step = jax.random.split(k)
-            actions = jnp.asarray(act(k_act, obs), jnp.int32)
-            obs, state, reward, done, info = stepper.step(k_step, state, actions)
-            return (obs, state), (obs, info["final_obs"], actions, reward, done)
-
-        _, ys = jax.lax.scan(body, (obs0, state), jax.random.split(key, steps))
-        return obs0, ys
+        end, traj = rollout_primitive(stepper, batched, key, steps, 1)
+        obs = jax.tree.map(lambda t, e: jnp.concatenate([t, e[None]])[:, 0], traj.obs, end.obs)
+        final = jax.tree.map(lambda x: x[:, 0], traj.info["final_obs"])
+        return obs, (final, traj.actions[:, 0], traj.reward[:, 0], traj.done[:, 0])
 
     return jax.jit(run)
 
@@ -423,11 +420,9 @@ def rollout(env: Any, key: Any, steps: int, policy: Callable | None = None) -> R
         fn = _cached_rollout(env, int(steps), policy)
     except TypeError:  # unhashable env or policy: compile without the cache
         fn = _build_rollout(env, int(steps), policy)
-    obs0, (obs, final_obs, actions, reward, done) = jax.device_get(fn(key))
-    obs0, obs, final_obs = (jax.tree.map(np.asarray, o) for o in (obs0, obs, final_obs))
-    stacked = jax.tree.map(lambda a, b: np.concatenate([a[None], b]), obs0, obs)
-    return Rollout(stacked, final_obs, np.asarray(actions), np.asarray(reward),
-                   np.asarray(done))
+    obs, (final_obs, actions, reward, done) = jax.device_get(fn(key))
+    obs, final_obs = (jax.tree.map(np.asarray, o) for o in (obs, final_obs))
+    return Rollout(obs, final_obs, np.asarray(actions), np.asarray(reward), np.asarray(done))
 
 
 def render_rollout(ro: Rollout, tile: int = 32, show_final: bool = True) -> list[np.ndarray]:

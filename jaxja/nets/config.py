@@ -4,21 +4,24 @@ from __future__ import annotations
 
 import dataclasses
 
+from jaxja.flags import setting
 from jaxja.nets.conv import CONV_IMPLS
 
 
 @dataclasses.dataclass(frozen=True)
 class NetConfig:
-    conv_filters: int = 64
-    num_heads: int = 4
-    head_dim: int = 16
-    basis_depth: int = 8
-    scalar_fc: int = 5
-    lstm_size: int = 64
-    fc_sizes: tuple[int, ...] = (64, 64)
-    num_actions: int = 7
-    conv_impl: str = "patches"
-    scan_unroll: int | bool = 1  # the time scan's unroll (True: fully; benchmarks count FLOPs so)
+    conv_filters: int = setting(64, "filters of the 3x3 conv")
+    num_heads: int = setting(4, "attention heads")
+    head_dim: int = setting(16, "size of each head's keys, values and query")
+    basis_depth: int = setting(8, "channels of the spatial basis (a multiple of 4)")
+    scalar_fc: int = setting(5, "width of the layer on position, direction and extra inputs")
+    lstm_size: int = setting(64, "LSTM units (policy and value net each)")
+    fc_sizes: tuple[int, ...] = setting((64, 64), "FC layers after the LSTM, e.g. 64,64")
+    num_actions: int = setting(7, "actions of the policy")
+    conv_impl: str = setting("patches", "conv formulation (patches: fast inside scans on CPU)",
+                             CONV_IMPLS)
+    # True: fully unrolled (benchmarks count FLOPs so)
+    scan_unroll: int | bool = setting(1, "unroll of the recurrent time scan")
 
     @property
     def attention_dim(self) -> int:

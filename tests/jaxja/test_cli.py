@@ -83,3 +83,49 @@ def test_bad_input_fails_before_compiling(tmp_path, capsys, argv, message):
     assert main(["train", "--out", str(out), "--preset", "tiny", *argv]) == 2
     assert message in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_every_config_field_has_a_flag_whose_help_names_its_default():
+    import dataclasses
+
+    from jaxja.cli import _NOT_FLAGS, _parser
+    from jaxja.config import TrainConfig
+    from jaxja.nets.config import NetConfig
+
+    train = _parser()._subparsers._group_actions[0].choices["train"]
+    actions = {a.dest: a for a in train._actions}
+    fields = [f for f in dataclasses.fields(TrainConfig) if f.name not in _NOT_FLAGS]
+    fields += list(dataclasses.fields(NetConfig))
+    assert {"clip_threshold", "conv_filters", "fc_sizes", "scan_unroll"} <= {f.name for f in fields}
+    for f in fields:
+        assert f.name in actions, f"no flag for {f.name}"
+        action = actions[f.name]
+        assert action.option_strings == ["--" + f.name.replace("_", "-")]
+        default = ",".join(map(str, f.default)) if isinstance(f.default, tuple) else str(f.default)
+        assert f"default {default}" in action.help, (f.name, action.help)
+    for name in ("env", "method", "env_arg"):  # the fields with flags of their own
+        assert name in actions
+
+
+def test_net_and_train_flags_reach_the_config():
+    from jaxja.cli import _parser, _train_config
+
+    args = _parser().parse_args(["train", "--out", "x", "--preset", "tiny", "--conv-filters",
+                                 "6", "--fc-sizes", "5,7", "--clip-threshold", "0.3",
+                                 "--scan-unroll", "true", "--env-arg", "size=6",
+                                 "--env-arg", "num_clutter=[1]"])
+    cfg = _train_config(args)
+    assert cfg.net.conv_filters == 6 and cfg.net.fc_sizes == (5, 7)
+    assert cfg.net.lstm_size == 8  # the rest of the tiny preset's network stays
+    assert cfg.clip_threshold == 0.3 and cfg.net.scan_unroll is True
+    assert dict(cfg.env_overrides) == {"size": 6, "num_clutter": (1,)}
+
+
+def test_env_overrides_parse_the_same_everywhere():
+    from jaxja_envs.overrides import parse_overrides
+
+    assert parse_overrides(["a=8", "b=0.5", "c=true", "d=True", "e=(1, 4)", "f=[1, 4]",
+                            "g=jsd"]) == dict(a=8, b=0.5, c=True, d=True, e=(1, 4), f=(1, 4),
+                                              g="jsd")
+    with pytest.raises(ValueError, match="--set expects key=value"):
+        parse_overrides(["size"], "--set")

@@ -9,12 +9,19 @@ import numpy as np
 import pytest
 
 from jaxja.config import preset
-from jaxja.ppo import make_ppo
+from jaxja.learner import training_env
+from jaxja.ppo import add_bonus, collect_trajectory, make_ppo, ppo_optimizer, ppo_update
 from jaxja.runner import Run, RunDirError
 
 
 def tiny(**kw):
     return preset("tiny", **kw)
+
+
+def rollout(learner):
+    """One rollout of the learner's config, as a function of its state."""
+    env = training_env(learner.env)
+    return lambda s: collect_trajectory(env, learner.agents, learner.config.rollout_len, s)
 
 
 def leaves_equal(a, b):
@@ -31,7 +38,9 @@ def one_update():
                       "ja_beta0": tiny(method="ja", beta_max=0.0)}.items():
         learner = make_ppo(cfg)
         state = jax.jit(learner.init)(jax.random.PRNGKey(3))
-        new, metrics = jax.jit(learner.parts["update"])(state, None)
+        update = lambda s, lr=learner: ppo_update(training_env(lr.env), lr.agents,
+                                                  ppo_optimizer(lr.config), lr.config, s)
+        new, metrics = jax.jit(update)(state)
         out[name] = (state, new, metrics)
     return out
 
@@ -54,8 +63,8 @@ def test_bonus_changes_what_ppo_trains_on(one_update):
 def test_train_rewards_add_beta_times_the_bonus():
     learner = make_ppo(tiny(method="ja", beta_warmup_steps=1000, beta_max=0.5))
     state = jax.jit(learner.init)(jax.random.PRNGKey(0))
-    _, _, traj = jax.jit(learner.parts["rollout"])(state)
-    rewards, r_ja_mean, div, beta = learner.parts["train_rewards"](traj, jnp.int32(500))
+    _, traj = jax.jit(rollout(learner))(state)
+    rewards, r_ja_mean, div, beta = add_bonus(learner.config, traj, jnp.int32(500))
     assert float(beta) == pytest.approx(0.25)
     from jaxja import bonus
 
@@ -71,7 +80,7 @@ def test_rollout_marks_episode_starts_and_bootstraps_time_outs():
     cfg = tiny(method="attention", env_overrides=(("size", 5), ("max_steps", 3)))
     learner = make_ppo(cfg)
     state = jax.jit(learner.init)(jax.random.PRNGKey(1))
-    start, after, traj = jax.jit(learner.parts["rollout"])(state)
+    after, traj = jax.jit(rollout(learner))(state)
     starts, done = np.asarray(traj.starts), np.asarray(traj.done)
     assert starts[0].all()
     np.testing.assert_array_equal(starts[1:], done[:-1])  # reset right after every end

@@ -9,13 +9,16 @@ import pytest
 HANG = textwrap.dedent("""
     import jax
     from jaxja.config import preset
-    from jaxja.ppo import make_ppo
+    from jaxja.learner import training_env
+    from jaxja.ppo import collect_trajectory, make_ppo
     cfg = preset("small", env="Meetup", method="ippo", env_overrides=(("size", 6),
                  ("num_agents", 2)), num_envs=32, rollout_len=32, eval_every=8192,
                  num_minibatches=2)
     learner = make_ppo(cfg)
     state = jax.jit(learner.init)(jax.random.PRNGKey(0))
-    jax.block_until_ready(jax.jit(learner.parts["rollout"])(state))
+    env = training_env(learner.env)
+    rollout = lambda s: collect_trajectory(env, learner.agents, cfg.rollout_len, s)
+    jax.block_until_ready(jax.jit(rollout)(state))
     print("finished")
 """)
 
