@@ -4,7 +4,7 @@
     python bench/train_throughput.py --methods ja --configs small  # a subset
     python bench/train_throughput.py --quick                       # smoke run, tiny settings
 
-One update is what training repeats: for PPO (ippo, attention, ja) `learner.parts["update"]`, a
+One update is what training repeats: for PPO (ippo, attention, ja) `jaxja.ppo.ppo_update`, a
 rollout of rollout_len steps x num_envs auto-resetting envs, the joint-attention bonus, GAE and
 num_epochs x num_minibatches gradient steps; for maddpg a rollout plus its gradient steps.
 Each (config, method) runs in its own subprocess (the script re-invokes itself with --worker), so
@@ -18,10 +18,10 @@ the peak RSS (getrusage ru_maxrss) is that configuration's alone. In the subproc
 * FLOPs per update, counted from XLA's cost analysis, which counts a while-loop body ONCE
   whatever its trip count (and a `cond` as its costlier branch). So:
       flops = rollout_len x cost(one rollout step) + epochs x minibatches x cost(one gradient)
-  where one rollout step is `parts["rollout"]` compiled for a learner with rollout_len=1 (its
+  where one rollout step is `collect_trajectory` compiled for a learner with rollout_len=1 (its
   scans then run once), less the value-net run of the time-out `cond` (which XLA counts on every
   step but which runs about rollout_len / max_steps times per update, and is added back so), and
-  one gradient is `parts["grad"]` compiled on minibatch-shaped inputs with the network's time
+  one gradient is `loss_grads` compiled on minibatch-shaped inputs with the network's time
   scan fully unrolled (NetConfig.scan_unroll=True); plus one value-net run for the bootstrap
   value. GAE, the bonus and Adam are left out (about 2% of the update at rollout_len=1, less
   at the benchmark's rollout_len). GFLOP/s = flops / measured update seconds, where the
@@ -30,7 +30,7 @@ the peak RSS (getrusage ru_maxrss) is that configuration's alone. In the subproc
   (`jax.jit(jax.vmap(update))` over states from `jax.vmap(learner.init)`), timed alternately in
   the same process, and the ratio time(seeds) / time(1).
 
-MADDPG's learner exposes no `parts`, so it is timed through `chunk` with updates_per_chunk = 4
+MADDPG is timed through `chunk` with updates_per_chunk = 4
 and one evaluation episode: update seconds = (chunk seconds - evaluation seconds, the evaluation
 jitted and timed alone) / 4, and its FLOPs come from compiling `chunk` with rollout_len=1 for
 num_envs N and 2N (the difference is one rollout step of N envs; the rest, less the evaluation,
@@ -75,13 +75,13 @@ QUICK: dict[str, dict[str, Any]] = {
 MADDPG_UPDATES_PER_CHUNK = 4
 MATMUL_N = 1024
 FLOPS_METHOD = (
-    "XLA cost_analysis counts a loop body once: flops = rollout_len x cost(parts['rollout'] "
+    "XLA cost_analysis counts a loop body once: flops = rollout_len x cost(collect_trajectory "
     "compiled with rollout_len=1, less the time-out value-net cond branch, plus that branch x "
-    "rollout_len/max_steps) + num_epochs x num_minibatches x cost(parts['grad'] on minibatch "
+    "rollout_len/max_steps) + num_epochs x num_minibatches x cost(loss_grads on minibatch "
     "shapes with NetConfig.scan_unroll=True) + one bootstrap value-net run; GAE, bonus and "
     "Adam left out")
 MADDPG_FLOPS_METHOD = (
-    "no parts in the MADDPG learner: chunk compiled with rollout_len=1 for num_envs N and 2N; "
+    "MADDPG: chunk compiled with rollout_len=1 for num_envs N and 2N; "
     "step = f(2N) - f(N), gradient = f(N) - step - cost(evaluate); "
     "flops = rollout_len x step + gradient_steps x gradient")
 
@@ -157,17 +157,31 @@ def time_calls(step, state, repeats: int) -> tuple[Any, float, list[float]]:
 
 
 # ----- FLOPs -------------------------------------------------------------------------------------
+def ppo_pieces(cfg):
+    """(learner, update(state) -> (state, metrics), rollout(state), grad(params, batch)): the
+    module-level functions of jaxja/ppo.py wired as make_ppo wires them."""
+    from jaxja.learner import training_env
+    from jaxja.ppo import collect_trajectory, loss_grads, make_ppo, ppo_optimizer, ppo_update
+
+    learner = make_ppo(cfg)
+    env, agents, cfg = training_env(learner.env), learner.agents, learner.config
+    tx = ppo_optimizer(cfg)
+    return (learner, lambda s: ppo_update(env, agents, tx, cfg, s),
+            lambda s: collect_trajectory(env, agents, cfg.rollout_len, s),
+            lambda params, batch: loss_grads(agents.model, cfg, params, batch))
+
+
 def ppo_flops(cfg) -> dict:
     """FLOPs of one PPO update as described in the module docstring."""
     from jaxja.agents_io import add_time, agent_major
-    from jaxja.ppo import make_ppo
+    from jaxja.ppo import Batch
 
     key = jax.random.PRNGKey(0)
     N, T, E, M = cfg.num_envs, cfg.rollout_len, cfg.num_epochs, cfg.num_minibatches
     # One rollout step: the rollout with rollout_len=1.
-    one = make_ppo(cfg.replace(rollout_len=1, eval_every=N))
+    one, _, one_rollout, _ = ppo_pieces(cfg.replace(rollout_len=1, eval_every=N))
     st = jax.eval_shape(one.init, key)
-    step = flops_of(jax.jit(one.parts["rollout"]).lower(st).compile())
+    step = flops_of(jax.jit(one_rollout).lower(st).compile())
     # The time-out branch: the value net on [A, 1, N] (counted by XLA on every step).
     obs1 = jax.eval_shape(lambda o: add_time(agent_major(o)), st.obs)  # [A, 1, N, ...]
     fv = flops_of(jax.jit(one.agents.value).lower(
@@ -176,16 +190,17 @@ def ppo_flops(cfg) -> dict:
     rollout = T * (step - fv) + T / max_steps * fv + fv  # + the bootstrap value, once
     # One minibatch gradient, the time scan unrolled so that every step is counted.
     net = dataclasses.replace(cfg.net, scan_unroll=True)
-    un = make_ppo(cfg.replace(net=net))
+    un, _, _, un_grad = ppo_pieces(cfg.replace(net=net))
     A, mb = un.env.num_agents, N // M
     ust = jax.eval_shape(un.init, key)
     obs = jax.tree.map(lambda x: jax.ShapeDtypeStruct((A, T, mb) + x.shape[2:], x.dtype),
                        ust.obs)  # ust.obs is [N, A, ...]
     carry = shapes(un.agents.initial_carry(mb))
     f32 = jax.ShapeDtypeStruct((A, T, mb), jnp.float32)
-    grad = flops_of(jax.jit(un.parts["grad"]).lower(
-        ust.params, carry, obs, jax.ShapeDtypeStruct((T, mb), jnp.bool_),
-        jax.ShapeDtypeStruct((A, T, mb), jnp.int32), f32, f32, f32, f32).compile())
+    batch = Batch(carry0=carry, obs=obs, starts=jax.ShapeDtypeStruct((T, mb), jnp.bool_),
+                  actions=jax.ShapeDtypeStruct((A, T, mb), jnp.int32), log_probs=f32,
+                  values=f32, advantages=f32, targets=f32)
+    grad = flops_of(jax.jit(un_grad).lower(ust.params, batch).compile())
     return {"flops_per_update": rollout + E * M * grad, "rollout_step_flops": step,
             "final_value_flops": fv, "grad_flops": grad, "rollout_flops": rollout,
             "grad_steps_per_update": E * M, "flops_method": FLOPS_METHOD}
@@ -242,16 +257,13 @@ def finish(rec: dict, update_s: float, env_steps: int, num_agents: int, ceiling:
 
 
 def work_ppo(name: str, method: str, quick: bool, repeats: int) -> dict:
-    from jaxja.ppo import make_ppo
-
     cfg = make_config(name, method, quick)
-    learner = make_ppo(cfg)
+    learner, update, _, _ = ppo_pieces(cfg)
     rec = base_record(cfg, name, method, learner.env, 1)
     rec["loadavg"] = load()
     mm_before = matmul_gflops()
     state = block(learner.init(jax.random.PRNGKey(0)))
-    compiled, lower_s, compile_s = compile_timed(lambda s: learner.parts["update"](s, None),
-                                                 state)
+    compiled, lower_s, compile_s = compile_timed(update, state)
     _, first, times = time_calls(lambda s: compiled(s)[0], state, repeats)
     rec["peak_rss_mb"] = peak_rss_mb()  # before the FLOP counting compiles anything else
     mm_after = matmul_gflops()
@@ -299,7 +311,7 @@ def work_maddpg(name: str, quick: bool, repeats: int) -> dict:
                eval_times_s=ev_times, updates_per_chunk=U,
                times_s=[(t - min(ev_times)) / U for t in times],
                matmul_gflops_before=mm_before, matmul_gflops_after=mm_after,
-               timing_note="timed through chunk (no parts): (chunk - evaluation) / "
+               timing_note="timed through chunk: (chunk - evaluation) / "
                            f"{U}; compile_s includes the 1-episode evaluation")
     rec.update(maddpg_flops(cfg))
     rec["peak_rss_total_mb"] = peak_rss_mb()
@@ -310,11 +322,9 @@ def work_maddpg(name: str, quick: bool, repeats: int) -> dict:
 
 def work_seeds(name: str, method: str, quick: bool, repeats: int, seeds: int) -> list[dict]:
     """1 vs `seeds` seeds in one program, timed alternately in this process."""
-    from jaxja.ppo import make_ppo
-
     cfg = make_config(name, method, quick)
-    learner = make_ppo(cfg)
-    update = lambda s: learner.parts["update"](s, None)[0]  # noqa: E731
+    learner, update_with_metrics, _, _ = ppo_pieces(cfg)
+    update = lambda s: update_with_metrics(s)[0]  # noqa: E731
     rec = base_record(cfg, name, method, learner.env, seeds)
     rec["loadavg"] = load()
     mm_before = matmul_gflops()

@@ -37,7 +37,8 @@ from jaxja.config import TrainConfig
 from jaxja.evaluation import make_evaluate
 from jaxja.learner import Learner, Metrics, make_optimizer, run_chunk, training_env
 from jaxja.nets.agents import scalar_inputs
-from jaxja.nets.feedforward import Actor, CentralCritic
+from jaxja.nets.feedforward import CentralCritic
+from jaxja.policy import FeedForwardAgents
 
 LOGIT_REG = 1e-3  # openai/maddpg: p_loss = -mean(q) + 1e-3 * mean(square(logits))
 
@@ -69,35 +70,6 @@ def polyak(target: Any, online: Any, tau: float) -> Any:
 def entropy(logits: jax.Array) -> jax.Array:
     logp = jax.nn.log_softmax(logits, -1)
     return -(jnp.exp(logp) * logp).sum(-1)
-
-
-# ----- agents ------------------------------------------------------------------------------------
-class FeedForwardAgents:
-    """A actors with stacked parameters, applied as one batched call; the evaluation interface."""
-
-    has_attention = False
-
-    def __init__(self, net_cfg: Any, num_agents: int):
-        self.cfg = net_cfg.validate()
-        self.model = Actor(net_cfg)
-        self.num_agents = num_agents
-
-    def init(self, key: jax.Array, image: jax.Array, scalars: jax.Array) -> Any:
-        """image [B, H, W, 3], scalars [A, B, F] -> parameters stacked over agents."""
-        keys = jax.random.split(key, self.num_agents)
-        return jax.vmap(self.model.init, in_axes=(0, None, 0))(keys, image, scalars)
-
-    def logits(self, params: Any, image: jax.Array, scalars: jax.Array) -> jax.Array:
-        """image [B, H, W, 3] (shared), scalars [A, B, F] -> logits [A, B, n_actions]."""
-        return jax.vmap(self.model.apply, in_axes=(0, None, 0))(params, image, scalars)
-
-    def initial_carry(self, batch: int) -> tuple:
-        return ()
-
-    def act_greedy(self, params: Any, carry: Any, obs_a: Any, starts: jax.Array):
-        """obs_a agent-major [A, N, ...] -> ((), actions int32[A, N], None)."""
-        logits = self.logits(params, obs_a.image[0], scalar_inputs(obs_a))
-        return carry, jnp.argmax(logits, -1).astype(jnp.int32), None
 
 
 class MADDPGState(NamedTuple):

@@ -1,4 +1,5 @@
-"""The recurrent actor-critic of every agent, vmapped over stacked per-agent parameters."""
+"""Every agent's network, vmapped over stacked per-agent parameters: the recurrent
+actor-critics of PPO (`Agents`) and MADDPG's feed-forward actors (`FeedForwardAgents`)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,8 @@ import jax.numpy as jnp
 
 from jaxja.agents_io import add_time
 from jaxja.nets import AttentionActorCritic, ConvLSTMActorCritic, mean_attention
+from jaxja.nets.agents import scalar_inputs
+from jaxja.nets.feedforward import Actor
 
 
 class Agents:
@@ -59,3 +62,31 @@ class Agents:
         carry, logits, _, maps = self.apply(params, carry, add_time(obs_a), starts[None])
         maps = None if maps is None else maps[:, 0]
         return carry, jnp.argmax(logits[:, 0], -1).astype(jnp.int32), maps
+
+
+class FeedForwardAgents:
+    """A actors with stacked parameters, applied as one batched call; the evaluation interface."""
+
+    has_attention = False
+
+    def __init__(self, net_cfg: Any, num_agents: int):
+        self.cfg = net_cfg.validate()
+        self.model = Actor(net_cfg)
+        self.num_agents = num_agents
+
+    def init(self, key: jax.Array, image: jax.Array, scalars: jax.Array) -> Any:
+        """image [B, H, W, 3], scalars [A, B, F] -> parameters stacked over agents."""
+        keys = jax.random.split(key, self.num_agents)
+        return jax.vmap(self.model.init, in_axes=(0, None, 0))(keys, image, scalars)
+
+    def logits(self, params: Any, image: jax.Array, scalars: jax.Array) -> jax.Array:
+        """image [B, H, W, 3] (shared), scalars [A, B, F] -> logits [A, B, n_actions]."""
+        return jax.vmap(self.model.apply, in_axes=(0, None, 0))(params, image, scalars)
+
+    def initial_carry(self, batch: int) -> tuple:
+        return ()
+
+    def act_greedy(self, params: Any, carry: Any, obs_a: Any, starts: jax.Array):
+        """obs_a agent-major [A, N, ...] -> ((), actions int32[A, N], None)."""
+        logits = self.logits(params, obs_a.image[0], scalar_inputs(obs_a))
+        return carry, jnp.argmax(logits, -1).astype(jnp.int32), None

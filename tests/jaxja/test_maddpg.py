@@ -2,6 +2,7 @@
 
 import csv
 
+import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -257,10 +258,7 @@ def test_same_seed_same_metrics(tiny_runs):
 def test_resume_equals_uninterrupted(tiny_runs):
     full, part, final_full, final_part, _ = tiny_runs
     assert _rows(full) == _rows(part)
-    a, b = jax.tree.leaves(final_full), jax.tree.leaves(final_part)
-    assert len(a) == len(b)
-    for x, y in zip(a, b, strict=True):
-        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    chex.assert_trees_all_equal(final_full, final_part)
 
 
 # Berries only (+1 to the collector), 2 agents with centralised critics on a 6x6 grid. Shorter

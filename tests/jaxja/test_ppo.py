@@ -3,6 +3,7 @@ boundaries, time-out bootstrapping, determinism, and resume equals uninterrupted
 
 import csv
 
+import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -25,8 +26,11 @@ def rollout(learner):
 
 
 def leaves_equal(a, b):
-    return all(np.array_equal(np.asarray(x), np.asarray(y))
-               for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True))
+    try:
+        chex.assert_trees_all_equal(a, b)
+    except AssertionError:
+        return False
+    return True
 
 
 @pytest.fixture(scope="module")
