@@ -1,23 +1,37 @@
-"""Orbax checkpoints of the whole training state, one per chunk."""
+"""Orbax checkpoints of the whole training state, one per chunk.
+
+Saves are synchronous: a save that fails (a full disk) raises here, in the caller's thread,
+and never leaves a half-written checkpoint that orbax would take for a finished one. A
+checkpoint that cannot be read back (a crash or a full disk while writing it) is moved to
+DIR/checkpoints-damaged/ and the previous one is used.
+"""
 
 from __future__ import annotations
 
+import errno
+import logging
 import math
 import pathlib
+import shutil
+import warnings
 from typing import Any
 
 import jax
 import jax.numpy as jnp
 import orbax.checkpoint as ocp
 
+_MARGIN = 256 * 1024  # orbax's metadata and manifests beside the arrays
+
 
 class Checkpoints:
     """Keeps the last `keep` chunk-end states of a run under DIR/checkpoints."""
 
     def __init__(self, run_dir: pathlib.Path, keep: int = 2):
-        options = ocp.CheckpointManagerOptions(max_to_keep=keep, create=True)
-        self.manager = ocp.CheckpointManager((run_dir / "checkpoints").resolve(),
-                                             options=options)
+        self.dir = (run_dir / "checkpoints").resolve()
+        self.damaged_dir = (run_dir / "checkpoints-damaged").resolve()
+        options = ocp.CheckpointManagerOptions(max_to_keep=keep, create=True,
+                                               enable_async_checkpointing=False)
+        self.manager = ocp.CheckpointManager(self.dir, options=options)
 
     def latest(self) -> int | None:
         return self.manager.latest_step()
@@ -25,10 +39,27 @@ class Checkpoints:
     # The state is saved as its flat list of leaves (orbax refuses zero-size arrays, such as
     # an observation's empty `extra`; those are rebuilt from the state's structure on restore).
     def save(self, step: int, state: Any) -> None:
+        """Save `state` as checkpoint `step`; OSError(ENOSPC) when the disk cannot hold it
+        (checked first: an uncompressed copy must fit, so orbax never starts a write it
+        cannot finish)."""
         leaves = jax.tree.leaves(state)
         flat = {f"{i:04d}": x for i, x in enumerate(leaves) if x.size}
-        self.manager.save(step, args=ocp.args.StandardSave(flat))
-        self.manager.wait_until_finished()
+        target = str(self.dir / str(step))
+        needed = sum(x.nbytes for x in flat.values()) + _MARGIN
+        if shutil.disk_usage(self.dir).free < needed:
+            raise OSError(errno.ENOSPC, f"No space left on device (a checkpoint needs about "
+                          f"{needed // 1024} KiB)", target)
+        absl = logging.getLogger("absl")  # orbax's threads log a failed write as errors
+        level, absl.level = absl.level, logging.CRITICAL
+        try:
+            self.manager.save(step, args=ocp.args.StandardSave(flat))
+            self.manager.wait_until_finished()
+        except Exception as err:
+            if _disk_full(err):
+                raise OSError(errno.ENOSPC, "No space left on device", target) from err
+            raise
+        finally:
+            absl.setLevel(level)
 
     def restore(self, step: int, like: Any) -> Any:
         leaves, treedef = jax.tree.flatten(like)
@@ -39,5 +70,38 @@ class Checkpoints:
                for i, x in enumerate(leaves)]
         return jax.tree.unflatten(treedef, out)
 
+    def restore_latest_good(self, like: Any) -> tuple[Any, int] | None:
+        """(state, step) of the newest checkpoint that reads back; damaged newer ones are moved
+        aside with a warning. None when there is no checkpoint."""
+        while (step := self.latest()) is not None:
+            try:
+                return self.restore(step, like), step
+            except Exception as err:  # orbax raises many kinds on damaged files
+                self._set_aside(step, err)
+        return None
+
+    def _set_aside(self, step: int, err: Exception) -> None:
+        self.damaged_dir.mkdir(parents=True, exist_ok=True)
+        target = self.damaged_dir / f"{step}"
+        if target.exists():
+            shutil.rmtree(target)
+        shutil.move(str(self.dir / str(step)), str(target))
+        self.manager.reload()
+        previous = self.latest()
+        fallback = (f"falling back to checkpoint {previous}" if previous is not None
+                    else "no earlier checkpoint: starting from scratch")
+        warnings.warn(f"checkpoint {step} in {self.dir} is damaged ({type(err).__name__}: "
+                      f"{str(err)[:200]}); moved it to {target}, {fallback}", stacklevel=3)
+
     def close(self) -> None:
         self.manager.close()
+
+
+def _disk_full(err: BaseException | None) -> bool:
+    while err is not None:
+        if isinstance(err, OSError) and err.errno in (errno.ENOSPC, errno.EDQUOT):
+            return True
+        if "No space left on device" in str(err):
+            return True
+        err = err.__cause__ or err.__context__
+    return False

@@ -11,13 +11,16 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import pathlib
 import sys
 from typing import Any
 
 from jaxja.config import METHODS, PRESETS, TrainConfig, preset
 from jaxja.flags import add_flags, given
+from jaxja.interrupts import RunInterrupted
 from jaxja.nets.config import NetConfig
+from jaxja.rundir import DiskFullError
 from jaxja_envs.overrides import parse_overrides
 
 # TrainConfig fields with flags of their own shape (--env, --method, --env-arg) or none.
@@ -98,7 +101,7 @@ def _train(args: argparse.Namespace) -> None:
     run = Run(config, args.out,
               num_seeds=args.seeds, seed=args.seed, resume=args.resume,
               overwrite=args.overwrite, progress=not args.no_progress)
-    state = run.train()
+    state = run.train(handle_signals=True)
     print(f"wrote {run.out / 'metrics.csv'} and {run.out / 'curves.png'}")
     if not args.no_attention and run.learner.agents.has_attention:
         import jax
@@ -160,10 +163,25 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, TypeError, FileExistsError, FileNotFoundError) as err:
         print(f"jaxja {args.command}: error: {err}", file=sys.stderr)
         return 2
-    except RuntimeError as err:  # RunDirError, NonFiniteLossError
+    except RuntimeError as err:  # RunDirError (a full disk too), NonFiniteLossError
         print(f"jaxja {args.command}: error: {err}", file=sys.stderr)
+        if isinstance(err, DiskFullError):  # orbax's threads may still hold failed writes
+            _exit_now(1)
         return 1
+    except RunInterrupted as stop:
+        print(f"\njaxja {args.command}: {stop}", file=sys.stderr)
+        if stop.busy:  # a compiled call is still running in a worker thread: do not wait
+            _exit_now(stop.exit_code)
+        return stop.exit_code
     return 0
+
+
+def _exit_now(code: int) -> None:
+    """Exit without the interpreter's teardown (threads of JAX or orbax still at work would
+    print tracebacks there); what matters is on disk already."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 if __name__ == "__main__":

@@ -124,15 +124,17 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> TrainConfig:
+        """The config of `to_dict`; a wrong key or type raises a ValueError naming it."""
         d = dict(d)
         net = d.pop("net", {})
-        net = NetConfig(**{k: tuple(v) if k == "fc_sizes" else v for k, v in net.items()})
         overrides = d.pop("env_overrides", {})
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise ValueError(f"unknown config keys {unknown}; known: {sorted(known)}")
-        return cls(**d, net=net, env_overrides=_freeze(overrides))
+        if not isinstance(net, dict) or not isinstance(overrides, dict):
+            raise ValueError("net and env_overrides must be JSON objects")
+        net = {k: tuple(v) if k == "fc_sizes" and isinstance(v, list) else v
+               for k, v in net.items()}
+        _check_fields(NetConfig, net, "net.")
+        _check_fields(cls, d)
+        return cls(**d, net=NetConfig(**net), env_overrides=_freeze(overrides))
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=2, sort_keys=True)
@@ -141,6 +143,24 @@ class TrainConfig:
         if "env_overrides" in changes and isinstance(changes["env_overrides"], dict):
             changes["env_overrides"] = _freeze(changes["env_overrides"])
         return dataclasses.replace(self, **changes)
+
+
+_JSON_TYPES = {"int": (int,), "float": (int, float), "str": (str,), "bool": (bool,),
+               "int | bool": (int, bool), "tuple[int, ...]": (tuple,)}
+
+
+def _check_fields(cls: type, values: dict[str, Any], prefix: str = "") -> None:
+    """Every key a field of `cls`, every value of the field's type (before validate's ranges)."""
+    fields = {f.name: f.type for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - set(fields))
+    if unknown:
+        raise ValueError(f"unknown config keys {[prefix + k for k in unknown]}; known: "
+                         f"{sorted(prefix + k for k in fields if k not in ('net',))}")
+    for name, value in values.items():
+        allowed = _JSON_TYPES.get(str(fields[name]))
+        wrong_bool = isinstance(value, bool) and bool not in (allowed or ())
+        if allowed and (not isinstance(value, allowed) or wrong_bool):
+            raise ValueError(f"{prefix}{name}={value!r}: must be of type {fields[name]}")
 
 
 def _freeze(overrides: dict[str, Any]) -> tuple[tuple[str, Any], ...]:

@@ -16,7 +16,7 @@ def load_run(run_dir: str | pathlib.Path) -> tuple[Any, Any]:
     """(Run, state at its latest checkpoint) of a run directory; nothing is written."""
     from jaxja.runner import Run
 
-    run = Run(None, run_dir, resume=True, progress=False)  # config read from the directory
+    run = Run(None, run_dir, resume=True, progress=False, read_only=True)
     if run.checkpoints.latest() is None:
         raise FileNotFoundError(f"{run_dir} has no checkpoint yet")
     state, _ = run.initial_state(truncate=False)

@@ -20,7 +20,7 @@ from jaxja.config import TrainConfig
 Metrics = dict[str, jax.Array]
 
 # Per-update metrics the chunk summary turns into its own (not averaged as they are).
-_SUMMED = ("train_return_sum", "train_episodes", "loss_finite")
+_SUMMED = ("train_return_sum", "train_episodes", "loss_finite", "reward_finite")
 
 
 class Learner(NamedTuple):
@@ -57,14 +57,17 @@ def summarize_chunk(per_update: Metrics, first_update: jax.Array,
                     nan_mean: Collection[str] = ()) -> Metrics:
     """One value per metric over a chunk's updates ([U] each): the mean (NaN-ignoring for the
     keys in `nan_mean`, metrics some updates do not have), the return per finished training
-    episode, and the first update whose loss was not finite (-1: none)."""
+    episode, and the first update whose loss (or env reward) was not finite (-1: none)."""
     out = {k: jnp.nanmean(v) if k in nan_mean else v.mean()
            for k, v in per_update.items() if k not in _SUMMED}
     out["train_return"] = per_update["train_return_sum"].sum() / jnp.maximum(
         per_update["train_episodes"].sum(), 1)
     out["train_episodes"] = per_update["train_episodes"].sum()
-    bad = ~per_update["loss_finite"]
-    out["first_nonfinite_update"] = jnp.where(bad.any(), first_update + jnp.argmax(bad), -1)
+    for flag, name in (("loss_finite", "first_nonfinite_update"),
+                       ("reward_finite", "first_nonfinite_reward_update")):
+        if flag in per_update:
+            bad = ~per_update[flag]
+            out[name] = jnp.where(bad.any(), first_update + jnp.argmax(bad), -1)
     return out
 
 

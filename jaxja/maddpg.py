@@ -166,7 +166,7 @@ def collect_and_store(nets: Nets, env: Any, config: TrainConfig,
     trans = jax.tree.map(lambda x: x.reshape((T * N,) + x.shape[2:]), trans)
     state = state._replace(buffer=replay.add(buffer, trans), env_steps=state.env_steps + T * N)
     return state, {"train_return_sum": ep_return.sum(), "train_episodes": episodes.sum(),
-                   "entropy": ent.mean()}
+                   "entropy": ent.mean(), "reward_finite": jnp.isfinite(trans.rewards).all()}
 
 
 # ----- the losses --------------------------------------------------------------------------------

@@ -248,7 +248,8 @@ def ppo_update(env: Any, agents: Agents, tx: optax.GradientTransformation, confi
     metrics.update(train_return_sum=traj.episode_return.sum(),
                    train_episodes=traj.episodes.sum(), ja_bonus=train.ja_bonus,
                    divergence=train.divergence, beta=train.beta,
-                   env_reward=traj.rewards.sum(0).mean(), loss_finite=finite)
+                   env_reward=traj.rewards.sum(0).mean(), loss_finite=finite,
+                   reward_finite=jnp.isfinite(traj.rewards).all())
     state = state._replace(params=params, opt_state=opt_state, key=key,
                            updates=state.updates + 1)
     return state, metrics

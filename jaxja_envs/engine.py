@@ -34,6 +34,22 @@ def check_range(name: str, value: Any, low: float, high: float | None = None) ->
         raise ValueError(f"{name}={value!r} is out of range: allowed {allowed}")
 
 
+def check_fit(env_name: str, size: int, cells: dict[str, tuple[int, int]]) -> None:
+    """Raise a ValueError naming the setting that does not fit the free cells of a size x size
+    room with a wall ring, and the largest value of it that would."""
+    interior = (size - 2) ** 2
+    needed = sum(v * c for v, c in cells.values())
+    if needed <= interior:
+        return
+    name, (value, cost) = max(cells.items(), key=lambda kv: kv[1][0] * kv[1][1])
+    largest = value + (interior - needed) // cost
+    others = ", ".join(f"{k}={v}" for k, (v, _) in cells.items() if k != name)
+    fits = f"at most {name}={largest} fits" if largest >= 0 else f"no {name} fits"
+    raise ValueError(f"{env_name}: {name}={value} does not fit the {interior} free cells of a "
+                     f"size={size} grid: with {others}, {fits}; use a larger size or smaller "
+                     "counts")
+
+
 @dataclasses.dataclass(frozen=True)
 class MultiGridEnv:
     """Base environment: the engine's rules only. See `jaxja_envs.make` for the registry.
@@ -62,17 +78,19 @@ class MultiGridEnv:
         check_range("size", self.size, 3, 64)
         check_range("num_agents", self.num_agents, 1, 16)
         check_range("max_steps", self.max_steps, 1)
-        needed = self.num_objects() + self.num_agents
-        interior = (self.size - 2) ** 2
-        if needed > interior:
-            raise ValueError(
-                f"{type(self).__name__}: {needed} objects and agents cannot fit the "
-                f"{interior} free cells of a size={self.size} grid; use a larger size or "
-                "fewer objects/agents")
+        check_fit(type(self).__name__, self.size, self.layout_cells())
+
+    def layout_cells(self) -> dict[str, tuple[int, int]]:
+        """The settings that take cells of a layout: name -> (value, cells per unit)."""
+        return {**{k: (v, 1) for k, v in self.object_counts().items()},
+                "num_agents": (self.num_agents, 1)}
+
+    def object_counts(self) -> dict[str, int]:
+        """How many cells each object setting fills besides the agents (the fit check)."""
+        return {}
 
     def num_objects(self) -> int:
-        """How many cells the layout fills besides the agents (for the fit check)."""
-        return 0
+        return sum(v * c for k, (v, c) in self.layout_cells().items() if k != "num_agents")
 
     @property
     def height(self) -> int:
@@ -96,26 +114,37 @@ class MultiGridEnv:
                  agent_dir: jax.Array) -> tuple[Observation, EnvState]:
         """An episode from an explicit layout: grid uint8[H, W, 3] without agents,
         agent_pos int32[A, 2] as (x, y), agent_dir int32[A]."""
-        if not self.exits and not isinstance(grid, jax.core.Tracer):
-            types = np.asarray(grid)[..., 0]
-            if np.isin(types, (C.GOAL, C.LAVA)).any():
-                raise ValueError(f"{type(self).__name__} was made with exits=False: its grids "
-                                 "cannot hold goal or lava cells; make it with exits=True")
+        self._check_layout(grid, agent_pos, agent_dir)
         grid = jnp.asarray(grid, jnp.uint8)
         agent_pos = jnp.asarray(agent_pos, jnp.int32)
         agent_dir = jnp.asarray(agent_dir, jnp.int32)
         A = self.num_agents
-        if grid.shape != (self.height, self.width, 3) or agent_pos.shape != (A, 2) \
-                or agent_dir.shape != (A,):
-            raise ValueError(
-                f"reset_to expects grid {(self.height, self.width, 3)}, agent_pos {(A, 2)} and "
-                f"agent_dir {(A,)}; got {grid.shape}, {agent_pos.shape}, {agent_dir.shape}")
         state = EnvState(
             grid=grid, agent_pos=agent_pos, agent_dir=agent_dir,
             carrying=jnp.zeros((A, 3), jnp.uint8), step_count=jnp.int32(0),
             agent_done=jnp.zeros((A,), bool), env=None)
         state = state._replace(env=self._init_env(rng.seed_from_key(key), state))
         return self.get_obs(state), state
+
+    def _check_layout(self, grid: Any, agent_pos: Any, agent_dir: Any) -> None:
+        """ValueErrors for bad concrete layouts; under jit, checkify errors with `debug`."""
+        A, shape = self.num_agents, (self.height, self.width, 3)
+        shapes = tuple(np.shape(x) for x in (grid, agent_pos, agent_dir))
+        if shapes != (shape, (A, 2), (A,)):
+            raise ValueError(f"reset_to expects grid {shape}, agent_pos {(A, 2)} and agent_dir "
+                             f"{(A,)}; got {shapes[0]}, {shapes[1]}, {shapes[2]}")
+        traced = any(isinstance(x, jax.core.Tracer) for x in (grid, agent_pos, agent_dir))
+        if not traced:
+            layout.check_layout(grid, agent_pos, agent_dir)
+            types = np.asarray(grid)[..., 0]
+            if not self.exits and np.isin(types, (C.GOAL, C.LAVA)).any():
+                raise ValueError(f"{type(self).__name__} was made with exits=False: its grids "
+                                 "cannot hold goal or lava cells; make it with exits=True")
+        elif self.debug:
+            bad = layout.layout_violations(grid, agent_pos, agent_dir, jnp)
+            for name, where in bad.items():
+                checkify.check(~where.any(), f"reset_to: the layout breaks the rule: "
+                               f"{layout.LAYOUT_RULES[name]}")
 
     def step(self, key: jax.Array, state: EnvState, actions: jax.Array):
         """One simultaneous step: returns (obs, state, reward float32[A], done, info)."""

@@ -84,3 +84,64 @@ def from_ascii(text: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     pos = np.array([agents[i][:2] for i in range(len(agents))], np.int32).reshape(-1, 2)
     dirs = np.array([agents[i][2] for i in range(len(agents))], np.int32)
     return grid, pos, dirs
+
+
+# ----- checks of explicit layouts (reset_to) ---------------------------------------------------
+# name -> what is allowed, for the messages; the predicates are in `layout_violations`.
+LAYOUT_RULES = {
+    "type": f"object types 0..{C.LAVA} (MiniGrid's, without agents: they are given apart)",
+    "color": f"colours 0..{C.NUM_COLORS - 1} ({', '.join(C.COLOR_NAMES)})",
+    "door": "door states 0 open, 1 closed, 2 locked",
+    "box": "box contents 0 (empty) or type * 8 + colour of a valid object",
+    "off_grid": "agent positions (x, y) inside the grid",
+    "blocked": "agents on empty, floor or open-door cells",
+    "shared": "one agent per cell",
+    "direction": "agent directions 0..3 (right, down, left, up)",
+}
+
+
+def layout_violations(grid: Any, agent_pos: Any, agent_dir: Any, xp: Any = np) -> dict:
+    """Rule name -> bool array of where the layout breaks it ([H, W] for cells, [A] for
+    agents); `xp` is numpy (concrete layouts) or jax.numpy (under checkify)."""
+    grid, pos, dirs = xp.asarray(grid).astype(xp.int32), xp.asarray(agent_pos), agent_dir
+    height, width = grid.shape[:2]
+    otype, color, state = grid[..., 0], grid[..., 1], grid[..., 2]
+    contents_type, contents_color = state >> 3, state & 7
+    is_box = otype == C.BOX
+    inside = (pos[:, 0] >= 0) & (pos[:, 0] < width) & (pos[:, 1] >= 0) & (pos[:, 1] < height)
+    x, y = xp.clip(pos[:, 0], 0, width - 1), xp.clip(pos[:, 1], 0, height - 1)
+    under = grid[y, x]
+    standable = ((under[:, 0] == C.EMPTY) | (under[:, 0] == C.FLOOR)
+                 | ((under[:, 0] == C.DOOR) & (under[:, 2] == C.DOOR_OPEN)))
+    flat = y * width + x
+    same = (flat[:, None] == flat[None, :]) & ~xp.eye(pos.shape[0], dtype=bool)
+    return {
+        "type": (otype < 0) | (otype > C.LAVA),
+        "color": (color < 0) | (color >= C.NUM_COLORS),
+        "door": (otype == C.DOOR) & ((state < 0) | (state > C.DOOR_LOCKED)),
+        "box": is_box & (state != 0) & ((contents_type < C.KEY) | (contents_type > C.LAVA)
+                                        | (contents_color >= C.NUM_COLORS)),
+        "off_grid": ~inside,
+        "blocked": inside & ~standable,
+        "shared": inside & same.any(1),
+        "direction": (xp.asarray(dirs) < 0) | (xp.asarray(dirs) > 3),
+    }
+
+
+def check_layout(grid: Any, agent_pos: Any, agent_dir: Any) -> None:
+    """Raise a ValueError naming the first problem of a concrete layout and what is allowed."""
+    grid = np.asarray(grid)
+    if not np.issubdtype(grid.dtype, np.integer):
+        raise ValueError(f"reset_to: grid must hold integer codes (uint8), got dtype {grid.dtype}")
+    for name, bad in layout_violations(grid, np.asarray(agent_pos), np.asarray(agent_dir)).items():
+        if not bad.any():
+            continue
+        where = np.argwhere(bad)[0]
+        if bad.ndim == 2:
+            y, x = where
+            what = f"cell (x={x}, y={y}) holds {tuple(int(v) for v in grid[y, x])}"
+        else:
+            a = int(where[0])
+            what = (f"agent {a} at {tuple(int(v) for v in np.asarray(agent_pos)[a])} facing "
+                    f"{int(np.asarray(agent_dir)[a])}")
+        raise ValueError(f"reset_to: {what}; allowed: {LAYOUT_RULES[name]}")

@@ -77,8 +77,8 @@ class ColorGather(MultiGridEnv):
             return self.max_colors * self.coins_per_color_range[1]
         return self.num_coins
 
-    def num_objects(self) -> int:
-        return self.max_coins + self.num_clutter
+    def object_counts(self) -> dict[str, int]:
+        return {"num_coins": self.max_coins, "num_clutter": self.num_clutter}
 
     def _layout(self, seed):
         colors = 1 + rng.permutation(seed, rng.PALETTE, _PALETTE)[: self.max_colors]

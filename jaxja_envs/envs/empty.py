@@ -28,8 +28,8 @@ class Empty(MultiGridEnv):
 
     event_names = ("goals_reached",)
 
-    def num_objects(self) -> int:
-        return int(self.goal)
+    def object_counts(self) -> dict[str, int]:
+        return {"goal": int(self.goal)}
 
     @property
     def is_competitive(self) -> bool:

@@ -44,8 +44,8 @@ class Meetup(MultiGridEnv):
         check_range("num_clutter", self.num_clutter, 0)
         super().validate()
 
-    def num_objects(self) -> int:
-        return self.num_landmarks + self.num_clutter
+    def object_counts(self) -> dict[str, int]:
+        return {"num_landmarks": self.num_landmarks, "num_clutter": self.num_clutter}
 
     def _layout(self, seed):
         objects = np.concatenate([np.tile(LANDMARK, (self.num_landmarks, 1)),

@@ -48,8 +48,9 @@ class StagHunt(MultiGridEnv):
         check_range("penalty", self.penalty, 0.0)
         super().validate()
 
-    def num_objects(self) -> int:
-        return self.num_stags + self.num_plants + self.num_clutter
+    def object_counts(self) -> dict[str, int]:
+        return {"num_stags": self.num_stags, "num_plants": self.num_plants,
+                "num_clutter": self.num_clutter}
 
     def _layout(self, seed):
         objects = np.concatenate([np.tile(STAG, (self.num_stags, 1)),

@@ -47,8 +47,9 @@ class TaskList(MultiGridEnv):
         check_range("mistake_penalty", self.mistake_penalty, 0.0)
         super().validate()
 
-    def num_objects(self) -> int:
-        return 1 + 4 * self.num_agents
+    def layout_cells(self) -> dict[str, tuple[int, int]]:
+        # each agent brings a door, a key, a ball and a box; one goal for all
+        return {"num_agents": (self.num_agents, 5), "goal": (1, 1)}
 
     def _layout(self, seed):
         return self.place(seed, np.concatenate([GOAL[None], np.tile(PER_AGENT,

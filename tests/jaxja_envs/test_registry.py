@@ -285,7 +285,7 @@ def test_out_of_range_settings_name_the_field_and_range(name, overrides, field):
     ("ColorGather-RandomCoins", dict(size=5)),  # up to 3 x 4 coins + 3 agents > 9
 ])
 def test_too_many_objects_for_the_grid(name, overrides):
-    with pytest.raises(ValueError, match="cannot fit"):
+    with pytest.raises(ValueError, match="does not fit"):
         jaxja_envs.make(name, **overrides)
 
 
