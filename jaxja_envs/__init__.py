@@ -12,14 +12,25 @@ from jaxja_envs import constants
 from jaxja_envs.engine import MultiGridEnv
 from jaxja_envs.envs import ColorGather, Empty, Meetup, StagHunt, TaskList
 from jaxja_envs.layout import from_ascii
-from jaxja_envs.registry import make, registered
+from jaxja_envs.registry import make, register, registered
 from jaxja_envs.types import EnvState, Observation
 from jaxja_envs.wrappers import AutoReset, EpisodeStats
+from jaxja_envs import spaces
+from jaxja_envs.adapters import gymnasium_env, jaxmarl_env, pettingzoo_env
 
 __all__ = ["AutoReset", "ColorGather", "Empty", "EnvState", "EpisodeStats", "Meetup",
            "MultiGridEnv", "Observation", "StagHunt", "TaskList", "constants", "from_ascii",
-           "make", "registered"]
+           "gymnasium_env", "jaxmarl_env", "make", "pettingzoo_env", "register", "registered",
+           "spaces"]
 
 from jaxja_envs import render  # noqa: E402  (NumPy renderer; imageio loads on the first GIF)
 
 __all__ += ["render"]
+
+# gymnasium.make("jaxja/Empty-8x8-v0") after `import jaxja_envs`, where gymnasium is installed.
+import importlib.util as _util  # noqa: E402
+
+if _util.find_spec("gymnasium") is not None:
+    from jaxja_envs.adapters.gymnasium import register_ids as _register_ids
+
+    _register_ids()

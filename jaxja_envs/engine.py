@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.experimental import checkify
 
-from jaxja_envs import cells, layout, rng, rules
+from jaxja_envs import cells, layout, rng, rules, spaces
 from jaxja_envs import constants as C
 from jaxja_envs.rules import Events, direction_vector  # noqa: F401  (the envs' imports)
 from jaxja_envs.types import EnvState, Observation
@@ -85,6 +85,21 @@ class MultiGridEnv:
     @property
     def num_actions(self) -> int:
         return C.NUM_ACTIONS
+
+    # ----- spaces (jaxja_envs/spaces.py) -------------------------------------------------------
+    def observation_space(self) -> spaces.Dict:
+        """The observation as reset and step return it: Dict(image, direction, position,
+        extra) of Boxes with a leading agent axis."""
+        return spaces.observation_space(self)
+
+    def action_space(self) -> spaces.Discrete:
+        """The actions step takes: int32[num_agents] in 0..6."""
+        return spaces.action_space(self)
+
+    def extra_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(low, high) float32[extra_dim] of obs.extra; envs with extra inputs give theirs."""
+        return (np.full(self.extra_dim, -np.inf, np.float32),
+                np.full(self.extra_dim, np.inf, np.float32))
 
     # ----- public API -------------------------------------------------------------------------
     def reset(self, key: jax.Array) -> tuple[Observation, EnvState]:

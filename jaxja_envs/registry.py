@@ -2,6 +2,7 @@
 
 import dataclasses
 import difflib
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -9,8 +10,8 @@ import numpy as np
 from jaxja_envs.engine import MultiGridEnv
 from jaxja_envs.envs import ColorGather, Empty, Meetup, StagHunt, TaskList
 
-# name -> (class, settings). Settings not given take the class defaults (the paper's).
-_REGISTRY: dict[str, tuple[type[MultiGridEnv], dict[str, Any]]] = {
+# name -> (class or factory, settings). Settings not given take the class defaults (the paper's).
+_REGISTRY: dict[str, tuple[Callable[..., Any], dict[str, Any]]] = {
     # The paper's environments and its generalisation variants.
     "Empty": (Empty, {}),
     "Meetup": (Meetup, {}),
@@ -84,6 +85,37 @@ _alias("MultiGrid-TaskList-Sparse-8x8-v0", TaskList, size=8, num_agents=2, rewar
 _alias("MultiGrid-TaskList-8x8-Minigrid-v0", TaskList, size=8, num_agents=1, reward_shaping=1.0)
 
 
+def register(name: str, cls_or_factory: Callable[..., Any], *, overwrite: bool = False,
+             **settings: Any) -> None:
+    """Add an environment under `name`, with default `settings`; `make(name, **overrides)` then
+    builds `cls_or_factory(**{**settings, **overrides})`. A MultiGridEnv subclass gets the
+    same setting checks as the built-in envs (unknown names, types, ranges: at once);
+    a factory takes whatever keywords it declares. An existing name raises unless
+    `overwrite=True`.
+
+    >>> register("Meetup-Tiny", Meetup, size=6, num_agents=2, num_landmarks=1)
+    """
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"register: the name must be a non-empty string, got {name!r}")
+    if not callable(cls_or_factory):
+        raise TypeError(f"register({name!r}): {cls_or_factory!r} is neither an environment "
+                        "class nor a factory")
+    if name in _REGISTRY and not overwrite:
+        raise ValueError(f"register: {name!r} is already registered; pass overwrite=True to "
+                         "replace it")
+    previous = _REGISTRY.get(name)
+    _REGISTRY[name] = (cls_or_factory, dict(settings))
+    if isinstance(cls_or_factory, type) and dataclasses.is_dataclass(cls_or_factory):
+        try:
+            make(name)  # the settings are checked now, not at the first make
+        except Exception:
+            if previous is None:
+                del _REGISTRY[name]
+            else:
+                _REGISTRY[name] = previous
+            raise
+
+
 def registered() -> tuple[str, ...]:
     """Every registered name: the paper's names and variants first, then the original ids."""
     return tuple(_REGISTRY)
@@ -119,6 +151,8 @@ def make(name: str, **overrides: Any) -> MultiGridEnv:
         raise ValueError(f"Unknown environment {name!r}.{hint} "
                          "jaxja_envs.registered() lists every name.")
     cls, settings = _REGISTRY[name]
+    if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
+        return cls(**{**settings, **overrides})  # a factory of register()
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(overrides) - set(fields))
     if unknown:

@@ -86,6 +86,14 @@ class TaskList(MultiGridEnv):
     def _end_step(self, seed, state, reward, counts):
         return state, reward, jnp.all(state.env.task_idx == NUM_TASKS), counts
 
+    def extra_bounds(self):
+        """Task one-hot in [0, 1]; the carried object's code: type 0 (nothing) to 7 (key 5,
+        ball 6, box 7 are the objects agents pick up), colour 0..5, state 0 (a box's contents
+        are hidden, as in the image)."""
+        low = np.zeros(self.extra_dim, np.float32)
+        high = np.array([1.0] * (NUM_TASKS + 1) + [C.BOX, C.NUM_COLORS - 1, 0], np.float32)
+        return low, high
+
     def _extra(self, state):
         onehot = jax.nn.one_hot(state.env.task_idx, NUM_TASKS + 1, dtype=jnp.float32)
         carried = state.carrying.astype(jnp.float32)
