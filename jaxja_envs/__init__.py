@@ -28,9 +28,10 @@ from jaxja_envs import render  # noqa: E402  (NumPy renderer; imageio loads on t
 __all__ += ["render"]
 
 # gymnasium.make("jaxja/Empty-8x8-v0") after `import jaxja_envs`, where gymnasium is installed.
-import importlib.util as _util  # noqa: E402
-
-if _util.find_spec("gymnasium") is not None:
+try:
     from jaxja_envs.adapters.gymnasium import register_ids as _register_ids
-
+except ModuleNotFoundError as _err:  # gymnasium is not installed: nothing to register
+    if _err.name != "gymnasium":
+        raise
+else:
     _register_ids()

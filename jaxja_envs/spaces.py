@@ -68,7 +68,14 @@ class Box(Space):
             high = np.minimum(self.high, 1e6)
             x = jax.random.uniform(key, self.shape, jnp.float32, low, high)
             return jnp.clip(x, low, high).astype(self.dtype)  # uniform may round up to high
-        x = jax.random.randint(key, self.shape, self.low, self.high + 1, jnp.int32)
+        span = self.high - self.low + 1
+        if span.size and span.max() >= 2**31:
+            x = jax.random.randint(key, self.shape, self.low, self.high + 1, jnp.int32)
+            return x.astype(self.dtype)
+        # One draw of bits and a modulo: randint with per-element bounds costs seconds to
+        # compile for an image (the modulo's bias is below 2**-20 for these small spans).
+        bits = jax.random.bits(key, self.shape, jnp.uint32)
+        x = self.low + (bits % span.astype(np.uint32)).astype(jnp.int32)
         return x.astype(self.dtype)
 
     def agent_space(self) -> Box:
@@ -96,7 +103,8 @@ class Discrete(Space):
         return jnp.all((x >= 0) & (x < self.n))
 
     def sample(self, key: jax.Array) -> jax.Array:
-        return jax.random.randint(key, self.shape, 0, self.n, jnp.int32).astype(self.dtype)
+        bits = jax.random.bits(key, self.shape, jnp.uint32)
+        return (bits % np.uint32(self.n)).astype(self.dtype)
 
     def agent_space(self) -> Discrete:
         return Discrete(self.n, self.shape[1:], self.dtype)

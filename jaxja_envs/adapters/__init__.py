@@ -10,20 +10,36 @@ Each adapter module imports its library only when it is used; `pip install jaxja
 
 from __future__ import annotations
 
+import contextlib
 from typing import Any
+
+
+@contextlib.contextmanager
+def _needs(library: str, extra: str):
+    """A missing library names the extra that installs it."""
+    try:
+        yield
+    except ModuleNotFoundError as err:
+        if err.name != library:
+            raise
+        raise ModuleNotFoundError(f"this adapter needs {library}: pip install "
+                                  f"'jaxja[{extra}]' (or pip install {library})",
+                                  name=library) from err
 
 
 def pettingzoo_env(name: str, render_mode: str | None = None, **overrides: Any):
     """A `pettingzoo.ParallelEnv` of the registered env `name` (with setting overrides):
     agents "agent_0"..., dict observations (image, direction, position, extra) per agent."""
-    from jaxja_envs.adapters.pettingzoo import PettingZooEnv
+    with _needs("pettingzoo", "pettingzoo"), _needs("gymnasium", "pettingzoo"):
+        from jaxja_envs.adapters.pettingzoo import PettingZooEnv
 
     return PettingZooEnv.from_name(name, render_mode=render_mode, **overrides)
 
 
 def gymnasium_env(name: str, render_mode: str | None = None, **overrides: Any):
     """A `gymnasium.Env` of a one-agent setting (`Empty`, or any env with `num_agents=1`)."""
-    from jaxja_envs.adapters.gymnasium import GymnasiumEnv
+    with _needs("gymnasium", "gymnasium"):
+        from jaxja_envs.adapters.gymnasium import GymnasiumEnv
 
     return GymnasiumEnv(name, render_mode=render_mode, **overrides)
 
