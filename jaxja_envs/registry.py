@@ -104,16 +104,17 @@ def register(name: str, cls_or_factory: Callable[..., Any], *, overwrite: bool =
         raise ValueError(f"register: {name!r} is already registered; pass overwrite=True to "
                          "replace it")
     previous = _REGISTRY.get(name)
-    _REGISTRY[name] = (cls_or_factory, dict(settings))
     if isinstance(cls_or_factory, type) and dataclasses.is_dataclass(cls_or_factory):
-        try:
-            make(name)  # the settings are checked now, not at the first make
+        _REGISTRY[name] = (cls_or_factory, {})
+        try:  # the settings get make()'s checks now, not at the first make
+            make(name, **settings)
         except Exception:
             if previous is None:
                 del _REGISTRY[name]
             else:
                 _REGISTRY[name] = previous
             raise
+    _REGISTRY[name] = (cls_or_factory, {k: _normalise(v) for k, v in settings.items()})
 
 
 def registered() -> tuple[str, ...]:
