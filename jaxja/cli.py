@@ -52,6 +52,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="env setting override, e.g. --env-arg size=8 (repeatable)")
     t.add_argument("--no-progress", action="store_true")
     t.add_argument("--no-attention", action="store_true", help="skip attention.png")
+    t.add_argument("--tensorboard", action="store_true", help="also log every metric and the "
+                   "config to RUN/tensorboard/ (needs tensorboardX: jaxja[tensorboard])")
     add_flags(t, TrainConfig, skip=_NOT_FLAGS, preset_values=_preset_values(net=False))
     add_flags(t, NetConfig, preset_values=_preset_values(net=True))
 
@@ -97,7 +99,8 @@ def _train(args: argparse.Namespace) -> None:
     config = None if args.resume else _train_config(args)
     run = Run(config, args.out,
               num_seeds=args.seeds, seed=args.seed, resume=args.resume,
-              overwrite=args.overwrite, progress=not args.no_progress)
+              overwrite=args.overwrite, progress=not args.no_progress,
+              tensorboard=args.tensorboard)
     state = run.train()
     print(f"wrote {run.out / 'metrics.csv'} and {run.out / 'curves.png'}")
     if not args.no_attention and run.learner.agents.has_attention:

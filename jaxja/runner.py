@@ -59,7 +59,7 @@ class Run:
 
     def __init__(self, config: TrainConfig | None, out: str | pathlib.Path, num_seeds: int = 1,
                  seed: int = 0, resume: bool = False, overwrite: bool = False,
-                 progress: bool = True):
+                 progress: bool = True, tensorboard: bool = False):
         self.out = pathlib.Path(out)
         if num_seeds < 1:
             raise ValueError(f"num_seeds={num_seeds}: must be >= 1")
@@ -75,6 +75,12 @@ class Run:
             (self.out / "config.json").write_text(config.to_json())
             meta_path.write_text(json.dumps({"num_seeds": num_seeds, "seed": seed}))
         self.config, self.num_seeds, self.seed = config, num_seeds, seed
+        self.tensorboard = None  # jaxja/logging_tb.py: RUN/tensorboard/seed_N/
+        if tensorboard:
+            from jaxja.logging_tb import TensorBoardWriter
+
+            self.tensorboard = TensorBoardWriter(self.out, config.to_json(),
+                                                 range(seed, seed + num_seeds))
         self.progress = progress
         self.learner = make_learner(config)
         self.checkpoints = Checkpoints(self.out)
@@ -132,11 +138,16 @@ class Run:
             state = new_state
             steps_per_s = self.config.steps_per_chunk * self.num_seeds / seconds
             self._write_metrics(chunk, metrics, steps_per_s)
+            if self.tensorboard is not None:
+                self.tensorboard.write(chunk, {**metrics, "steps_per_s": np.full(
+                    self.num_seeds, round(steps_per_s, 1))})
             self.checkpoints.save(chunk + 1, state)
             bar.update(self.config.steps_per_chunk)
             bar.set_postfix(eval_return=f"{np.mean(metrics['eval_return']):.2f}",
                             steps_per_s=f"{steps_per_s:,.0f}")
         bar.close()
+        if self.tensorboard is not None:
+            self.tensorboard.close()
         self.plot()
         return state
 
