@@ -18,7 +18,10 @@ def compiled(env: Any, compiler_options: tuple[tuple[str, Any], ...] = ()):
     every adapter of the same configuration shares them). The key is split inside, so a step
     is one dispatch: reset(key) -> (key, obs, state); step(key, state, actions) ->
     (key, obs, state, reward, done, info)."""
-    options = dict(compiler_options) or None
+    # (jit's compiler_options keyword is newer than the oldest JAX we support: pass it only
+    # when given.)
+    jit = functools.partial(jax.jit, compiler_options=dict(compiler_options)) \
+        if compiler_options else jax.jit
 
     def reset(key):
         key, sub = jax.random.split(key)
@@ -29,8 +32,7 @@ def compiled(env: Any, compiler_options: tuple[tuple[str, Any], ...] = ()):
         key, sub = jax.random.split(key)
         return (key, *env.step(sub, state, actions))
 
-    return (jax.jit(reset, compiler_options=options),
-            jax.jit(step, compiler_options=options))
+    return jit(reset), jit(step)
 
 
 def to_numpy(tree: Any) -> Any:

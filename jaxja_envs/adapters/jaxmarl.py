@@ -30,6 +30,7 @@ import numpy as np
 
 import jaxja_envs
 from jaxja_envs import spaces
+from jaxja_envs.engine import MultiGridEnv
 from jaxja_envs.types import Observation
 from jaxja_envs.wrappers import reset_where_done
 
@@ -72,6 +73,9 @@ class JaxMARLEnv(_Base):
         self.num_agents = env.num_agents
         self.agents = [f"agent_{i}" for i in range(env.num_agents)]
         self.max_steps = env.max_steps
+        unwrapped = getattr(env, "unwrapped", env)
+        self._shared_image = (isinstance(unwrapped, MultiGridEnv)
+                              and type(unwrapped).get_obs is MultiGridEnv.get_obs)
         agent_space = env.observation_space().agent_space()
         if obs == "flat":
             parts = [agent_space[k] for k in Observation._fields]
@@ -107,11 +111,13 @@ class JaxMARLEnv(_Base):
         if self.obs_mode == "dict":
             fields = obs._asdict()
             return {a: {k: v[i] for k, v in fields.items()} for i, a in enumerate(self.agents)}
-        A = self.num_agents
-        flat = jnp.concatenate([obs.image.reshape(A, -1).astype(jnp.float32),
-                                obs.direction[:, None].astype(jnp.float32),
-                                obs.position.astype(jnp.float32), obs.extra], axis=-1)
-        return {a: flat[i] for i, a in enumerate(self.agents)}
+        scalars = jnp.concatenate([obs.direction[:, None].astype(jnp.float32),
+                                   obs.position.astype(jnp.float32), obs.extra], axis=-1)
+        if self._shared_image:  # the engine's full image, the same for every agent:
+            image = obs.image[0].reshape(-1).astype(jnp.float32)  # converted once (2x faster)
+            return {a: jnp.concatenate([image, scalars[i]]) for i, a in enumerate(self.agents)}
+        images = obs.image.reshape(self.num_agents, -1).astype(jnp.float32)
+        return {a: jnp.concatenate([images[i], scalars[i]]) for i, a in enumerate(self.agents)}
 
     def get_obs(self, state: Any) -> dict[str, Any]:
         return self._per_agent(self.env.get_obs(state))

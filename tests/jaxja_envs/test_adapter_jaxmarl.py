@@ -165,3 +165,14 @@ def test_bad_obs_mode():
     with pytest.raises(ValueError, match="obs='pixels'"):
         jaxja_envs.jaxmarl_env("StagHunt", obs="pixels")
     assert adapter.OBS_MODES == ("flat", "dict")
+
+
+def test_flat_observation_layout():
+    """Flat: agent i's image codes (row-major), direction, position (x, y), extra."""
+    env = jaxja_envs.jaxmarl_env("TaskList", size=6)
+    obs, state = env.reset(jax.random.PRNGKey(4))
+    full = env.env.get_obs(state)
+    for i, a in enumerate(env.agents):
+        want = np.concatenate([np.asarray(full.image[i]).ravel(), [full.direction[i]],
+                               np.asarray(full.position[i]), np.asarray(full.extra[i])])
+        np.testing.assert_array_equal(obs[a], want.astype(np.float32))
