@@ -5,9 +5,9 @@
 
 PettingZoo and Gymnasium step one env from Python (one compiled step a call, outputs copied to
 NumPy and split per agent), with actions drawn beforehand, resetting when an episode ends; the
-figure beside them, "jit step from Python", is the same loop calling the env's jitted step
-directly (AutoReset, outputs fetched to the host, no dicts): the floor that any host-side
-adapter pays. JaxMARL runs inside
+figure beside them, "jit step from Python", is the same loop calling the adapters' compiled
+step directly (outputs fetched to the host, no resets, no dicts): the floor that any
+host-side adapter pays. JaxMARL runs inside
 one program (`lax.scan` over `vmap(env.step)`, its auto-reset included, the observation summed
 so XLA keeps it), against the same program on `AutoReset(env)`. Compilation is excluded; best
 of --repeats. Prints a table and writes JSON (bench/results/adapters_throughput.json).
@@ -25,6 +25,7 @@ import numpy as np
 from machine import machine  # bench/machine.py (scripts run from bench/)
 
 import jaxja_envs
+from jaxja_envs.adapters import _host
 
 DEFAULT_ENVS = ("Meetup", "ColorGather", "StagHunt", "TaskList")
 DEFAULT_JSON = Path(__file__).resolve().parent / "results" / "adapters_throughput.json"
@@ -53,15 +54,14 @@ def python_loop(name, steps, repeats):
             pz.step(dict(zip(pz.possible_agents, actions[t], strict=True)))
 
     env = pz.env
-    step = jax.jit(jaxja_envs.AutoReset(env).step)
-    _, state = jax.jit(env.reset)(jax.random.key(0))
-    keys = jax.random.split(jax.random.key(1), steps)
-    acts = jnp.asarray(actions, jnp.int32)
+    _, step = _host.compiled(env)  # the adapter's own compiled step (key split inside)
+    key, _, state = _host.compiled(env)[0](jax.random.key(0))
+    acts = actions.astype(np.int32)
 
     def run_raw():
-        st = state
+        k, st = key, state
         for t in range(steps):
-            obs, st, reward, done, _ = step(keys[t], st, acts[t])
+            k, obs, st, reward, done, _ = step(k, st, acts[t])
             jax.device_get((obs, reward, done))  # what a host-side adapter must fetch
 
     run_pz()  # compile and warm
