@@ -48,7 +48,7 @@ class Run:
 
     def __init__(self, config: TrainConfig | None, out: str | pathlib.Path, num_seeds: int = 1,
                  seed: int = 0, resume: bool = False, overwrite: bool = False,
-                 progress: bool = True, read_only: bool = False):
+                 progress: bool = True, read_only: bool = False, tensorboard: bool = False):
         self.out = pathlib.Path(out)
         if num_seeds < 1:
             raise ValueError(f"num_seeds={num_seeds}: must be >= 1")
@@ -65,6 +65,12 @@ class Run:
             self.progress = progress
             self.learner = make_learner(config)
             self.checkpoints = Checkpoints(self.out)
+            self.tensorboard = None  # jaxja/logging_tb.py: RUN/tensorboard/seed_N/
+            if tensorboard:
+                from jaxja.logging_tb import TensorBoardWriter
+
+                self.tensorboard = TensorBoardWriter(self.out, config.to_json(),
+                                                     range(seed, seed + num_seeds))
         except BaseException:
             self.release()
             raise
@@ -92,6 +98,8 @@ class Run:
             self.plot()
             return state
         finally:
+            if self.tensorboard is not None:
+                self.tensorboard.close()
             self.release()
 
     def _train(self, stop: Any, stop_after: int | None) -> Any:
@@ -113,6 +121,9 @@ class Run:
             state = new_state
             steps_per_s = self.config.steps_per_chunk * self.num_seeds / seconds
             self._write_metrics(chunk, metrics, steps_per_s)
+            if self.tensorboard is not None:
+                self.tensorboard.write(chunk, {**metrics, "steps_per_s": np.full(
+                    self.num_seeds, round(steps_per_s, 1))})
             with rundir.writing(self.checkpoints.dir / str(chunk + 1), chunk, self.out):
                 self.checkpoints.save(chunk + 1, state)
             bar.update(self.config.steps_per_chunk)
