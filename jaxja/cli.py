@@ -9,12 +9,13 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import pathlib
 import sys
 from typing import Any
 
-from jaxja.config import METHODS, PRESETS, preset
+from jaxja.config import METHODS, PRESETS, describe, preset
 
 # train flags that map onto TrainConfig fields (flag name -> field, type)
 _FIELDS = {"total_steps": int, "num_envs": int, "rollout_len": int, "num_epochs": int,
@@ -63,6 +64,8 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--overwrite", action="store_true", help="replace an existing --out")
     t.add_argument("--env-arg", action="append", default=[], metavar="KEY=VALUE",
                    help="env setting override, e.g. --env-arg size=8 (repeatable)")
+    t.add_argument("--net-arg", action="append", default=[], metavar="KEY=VALUE",
+                   help="NetConfig override, e.g. --net-arg image_encoding=raw (repeatable)")
     t.add_argument("--no-progress", action="store_true")
     t.add_argument("--no-attention", action="store_true", help="skip attention.png")
     for name, typ in _FIELDS.items():
@@ -103,6 +106,11 @@ def _train(args: argparse.Namespace) -> None:
         merged = {**dict(base.get("env_overrides", ())), **env_overrides}
         config = preset(args.preset, env=args.env, method=args.method,
                         env_overrides=merged, **overrides)
+        if args.net_arg:
+            config = config.replace(net=dataclasses.replace(config.net,
+                                                            **_env_args(args.net_arg)))
+    if config is not None:
+        print(describe(config), flush=True)
     run = Run(config, args.out,
               num_seeds=args.seeds, seed=args.seed, resume=args.resume,
               overwrite=args.overwrite, progress=not args.no_progress)

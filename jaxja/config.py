@@ -171,3 +171,21 @@ def preset(name: str, **overrides: Any) -> TrainConfig:
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r}: allowed {', '.join(PRESETS)}")
     return TrainConfig().replace(**{**PRESETS[name], **overrides})
+
+
+def describe(config: TrainConfig) -> str:
+    """One line naming the env a run really trains (every env setting, overrides marked) and
+    the settings that matter most; the CLI prints it before compiling."""
+    env = config.make_env()
+    overrides = dict(config.env_overrides)
+    settings = " ".join(
+        f"{f.name}={getattr(env, f.name)}" + ("*" if f.name in overrides else "")
+        for f in dataclasses.fields(env) if f.name != "debug")
+    net = config.net
+    inputs = [net.image_encoding] + [n for n in ("own_cell_channel", "relative_coords")
+                                     if getattr(net, n)] + [f"position/{net.position_scale}"]
+    return (f"training {config.env} ({settings}; * = override) with {config.method}, "
+            f"{config.total_steps:,} steps, {config.num_envs} envs x {config.rollout_len}, "
+            f"lr {config.lr:g}, net conv {net.conv_filters} heads {net.num_heads}x"
+            f"{net.head_dim} lstm {net.lstm_size} fc {list(net.fc_sizes)}, inputs "
+            f"{'+'.join(inputs)}")

@@ -27,6 +27,7 @@ import jax.numpy as jnp
 
 from jaxja.nets.config import NetConfig
 from jaxja.nets.conv import Conv3x3
+from jaxja.nets.inputs import encode_image, position_scale
 from jaxja.nets.spatial_basis import spatial_basis
 
 LSTMState = tuple[jax.Array, jax.Array]  # (c, h), each [B, lstm_size]
@@ -44,9 +45,13 @@ def _field(obs: Any, name: str) -> Any:
     return getattr(obs, name, None)
 
 
-def scalar_inputs(obs: Any) -> jax.Array:
-    """[T, B, 2 + 4 + k]: position / 10, one-hot(direction, 4), extra."""
-    position = jnp.asarray(_field(obs, "position")).astype(jnp.float32) / 10.0
+def scalar_inputs(obs: Any, cfg: NetConfig | None = None) -> jax.Array:
+    """[T, B, 2 + 4 + k]: position / 10 (or / (grid size - 1), see NetConfig.position_scale),
+    one-hot(direction, 4), extra."""
+    scale = 0.1
+    if cfg is not None and cfg.position_scale != "ten":
+        scale = position_scale(cfg, int(max(_field(obs, "image").shape[-3:-1])))
+    position = jnp.asarray(_field(obs, "position")).astype(jnp.float32) * scale
     direction = jax.nn.one_hot(_field(obs, "direction"), 4, dtype=jnp.float32)
     parts = [position, direction]
     extra = _field(obs, "extra")
@@ -55,12 +60,13 @@ def scalar_inputs(obs: Any) -> jax.Array:
     return jnp.concatenate(parts, axis=-1)
 
 
-def _image(obs: Any) -> jax.Array:
+def _image(obs: Any, cfg: NetConfig) -> jax.Array:
     image = _field(obs, "image")
     if image is None or image.ndim != 5:
         shape = None if image is None else tuple(image.shape)
         raise ValueError(f"obs image must be [T, B, H, W, C], got {shape}")
-    return image.astype(jnp.float32) / 10.0  # raw MiniGrid codes, scaled as in the original
+    # raw MiniGrid codes scaled by 1/10 as in the original, unless NetConfig asks otherwise
+    return encode_image(cfg, image, _field(obs, "position"), _field(obs, "direction"))
 
 
 def _reset(state: LSTMState, start: jax.Array) -> LSTMState:
@@ -169,7 +175,7 @@ class _AttentionTower(nn.Module):
         self, state: LSTMState, obs: Any, starts: jax.Array
     ) -> tuple[LSTMState, jax.Array, jax.Array]:
         cfg = self.cfg
-        image = _image(obs)
+        image = _image(obs, cfg)
         t, b, hgt, wid = image.shape[:4]
         feats = nn.relu(Conv3x3(cfg.conv_filters, cfg.conv_impl, name="conv")(image))
         basis = jnp.asarray(spatial_basis(hgt, wid, cfg.basis_depth))
@@ -180,7 +186,7 @@ class _AttentionTower(nn.Module):
 
         keys = heads_first(_CellDense(cfg.attention_dim, name="keys")(feats, basis))
         values = heads_first(_CellDense(cfg.attention_dim, name="values")(feats, basis))
-        scalars = nn.Dense(cfg.scalar_fc, name="scalar_fc")(scalar_inputs(obs))
+        scalars = nn.Dense(cfg.scalar_fc, name="scalar_fc")(scalar_inputs(obs, cfg))
         state, (out, weights) = _time_scan(_AttentionStep, cfg.scan_unroll)(cfg, name="core")(
             state, (keys, values, scalars, starts)
         )
@@ -200,12 +206,12 @@ class _ConvLSTMTower(nn.Module):
         self, state: LSTMState, obs: Any, starts: jax.Array
     ) -> tuple[LSTMState, jax.Array, None]:
         cfg = self.cfg
-        image = _image(obs)
+        image = _image(obs, cfg)
         t, b = image.shape[:2]
         feats = nn.relu(Conv3x3(cfg.conv_filters, cfg.conv_impl, name="conv")(image))
         feats = feats.reshape(t, b, -1)
         emb = nn.relu(nn.Dense(cfg.attention_dim, kernel_init=_HIDDEN_INIT, name="embed")(feats))
-        scalars = nn.Dense(cfg.scalar_fc, name="scalar_fc")(scalar_inputs(obs))
+        scalars = nn.Dense(cfg.scalar_fc, name="scalar_fc")(scalar_inputs(obs, cfg))
         inputs = jnp.concatenate([emb, scalars], axis=-1)
         state, out = _time_scan(_LSTMStep, cfg.scan_unroll)(cfg, name="core")(
             state, (inputs, starts))

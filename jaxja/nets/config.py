@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 from jaxja.nets.conv import CONV_IMPLS
+from jaxja.nets.inputs import IMAGE_ENCODINGS, POSITION_SCALES
 
 
 @dataclasses.dataclass(frozen=True)
@@ -19,6 +20,11 @@ class NetConfig:
     num_actions: int = 7
     conv_impl: str = "patches"
     scan_unroll: int | bool = 1  # the time scan's unroll (True: fully; benchmarks count FLOPs so)
+    # Input options (jaxja/nets/inputs.py); the defaults are the paper's / original's inputs.
+    image_encoding: str = "raw"  # "raw": codes / 10; "onehot": one-hot type, colour, state
+    own_cell_channel: bool = False  # a channel that is 1 on the agent's own cell
+    relative_coords: bool = False  # (ahead, right) offset of each cell from the agent / size
+    position_scale: str = "ten"  # scalar position / 10 ("ten") or / (grid size - 1) ("grid")
 
     @property
     def attention_dim(self) -> int:
@@ -47,4 +53,14 @@ class NetConfig:
             raise ValueError(
                 f"NetConfig.conv_impl must be one of {CONV_IMPLS}, got {self.conv_impl!r}"
             )
+        if self.image_encoding not in IMAGE_ENCODINGS:
+            raise ValueError(f"NetConfig.image_encoding must be one of {IMAGE_ENCODINGS}, "
+                             f"got {self.image_encoding!r}")
+        if self.position_scale not in POSITION_SCALES:
+            raise ValueError(f"NetConfig.position_scale must be one of {POSITION_SCALES}, "
+                             f"got {self.position_scale!r}")
+        for name in ("own_cell_channel", "relative_coords"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"NetConfig.{name} must be True or False, "
+                                 f"got {getattr(self, name)!r}")
         return self

@@ -4,6 +4,15 @@ Per-agent reward: last step's distance to the selected landmark minus this step'
 selected landmark is the one with the least summed Manhattan distance (ties: lowest index),
 re-selected every step. When every agent is next to the same landmark (summed distance equals
 the number of agents), all get +1 and the episode ends.
+
+`distance_reward` (an option; the default is the original's):
+
+* "previous_target" (default, the original): last step's distance is the one to LAST step's
+  selected landmark, so a switch of the selected landmark (mostly caused by the other agents'
+  moves) gives a spike of up to the grid's diameter.
+* "current_target": last step's distance is measured to THIS step's selected landmark, so every
+  agent's distance term is in {-1, 0, +1}: the switches' spikes are gone, the reward still pays
+  moving towards the landmark the group is closest to.
 """
 
 import dataclasses
@@ -19,6 +28,7 @@ from jaxja_envs.engine import MultiGridEnv, check_range
 
 LANDMARK = np.array([C.DOOR, C.RED, C.DOOR_LOCKED], np.uint8)
 CLUTTER = np.array([C.WALL, C.GREY, 0], np.uint8)
+DISTANCE_REWARDS = ("previous_target", "current_target")
 _FAR = 1 << 20  # distance of a missing landmark (a reset_to layout with fewer than K)
 
 
@@ -27,6 +37,9 @@ class MeetupState(NamedTuple):
     landmark_valid: jax.Array  # bool[K]
     past_dist: jax.Array  # int32[A]: last step's distance to the selected landmark
     target: jax.Array  # int32: the selected landmark
+    # int32[A, K] last step's distance to every landmark: only with
+    # distance_reward="current_target" (None otherwise, so the default state is unchanged)
+    past_landmark_dist: jax.Array | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -37,12 +50,16 @@ class Meetup(MultiGridEnv):
     num_landmarks: int = 3
     num_clutter: int = 0
     exits: bool = False
+    distance_reward: str = "previous_target"
 
     event_names = ("meetings",)
 
     def validate(self) -> None:
         check_range("num_landmarks", self.num_landmarks, 1)
         check_range("num_clutter", self.num_clutter, 0)
+        if self.distance_reward not in DISTANCE_REWARDS:
+            raise ValueError(f"distance_reward={self.distance_reward!r}: allowed "
+                             f"{', '.join(DISTANCE_REWARDS)}")
         super().validate()
 
     def num_objects(self) -> int:
@@ -53,11 +70,20 @@ class Meetup(MultiGridEnv):
                                   np.tile(CLUTTER, (self.num_clutter, 1))])
         return self.place(seed, objects)
 
-    def _distances(self, env: MeetupState, agent_pos: jax.Array):
+    def _all_distances(self, env: MeetupState, agent_pos: jax.Array) -> jax.Array:
         dist = jnp.abs(agent_pos[:, None, :] - env.landmark_pos[None, :, :]).sum(-1)  # [A, K]
-        dist = jnp.where(env.landmark_valid[None, :], dist, _FAR)
+        return jnp.where(env.landmark_valid[None, :], dist, _FAR)
+
+    def _distances(self, env: MeetupState, agent_pos: jax.Array):
+        dist = self._all_distances(env, agent_pos)
         target = jnp.argmin(dist.sum(0)).astype(jnp.int32)
         return dist[:, target], target
+
+    def _with_past(self, env: MeetupState, agent_pos: jax.Array) -> MeetupState:
+        """Store every landmark's distance for the "current_target" reward."""
+        if self.distance_reward != "current_target":
+            return env
+        return env._replace(past_landmark_dist=self._all_distances(env, agent_pos))
 
     def _init_env(self, seed, state):
         grid = state.grid
@@ -67,7 +93,7 @@ class Meetup(MultiGridEnv):
         pos = jnp.stack([idx % self.width, idx // self.width], -1).astype(jnp.int32)
         env = MeetupState(pos, valid, jnp.zeros((self.num_agents,), jnp.int32), jnp.int32(0))
         dist, target = self._distances(env, state.agent_pos)
-        return env._replace(past_dist=dist, target=target)
+        return self._with_past(env._replace(past_dist=dist, target=target), state.agent_pos)
 
     def reset(self, key):
         # reset_to reads landmarks in row-major order; a fresh episode shuffles them so that
@@ -79,13 +105,19 @@ class Meetup(MultiGridEnv):
         env = env._replace(landmark_pos=env.landmark_pos[perm],
                            landmark_valid=env.landmark_valid[perm])
         dist, target = self._distances(env, state.agent_pos)
-        return obs, state._replace(env=env._replace(past_dist=dist, target=target))
+        env = self._with_past(env._replace(past_dist=dist, target=target), state.agent_pos)
+        return obs, state._replace(env=env)
 
     def _end_step(self, seed, state, reward, counts):
         env = state.env
         dist, target = self._distances(env, state.agent_pos)
         met = dist.sum() == self.num_agents
-        reward = reward + (env.past_dist - dist).astype(jnp.float32) + met.astype(jnp.float32)
+        if self.distance_reward == "current_target":
+            past = env.past_landmark_dist[:, target]  # last step's distance to this target
+        else:
+            past = env.past_dist  # last step's distance to last step's target (original)
+        reward = reward + (past - dist).astype(jnp.float32) + met.astype(jnp.float32)
         counts = {**counts, "meetings": counts["meetings"] + met}
-        state = state._replace(env=env._replace(past_dist=dist, target=target))
+        env = self._with_past(env._replace(past_dist=dist, target=target), state.agent_pos)
+        state = state._replace(env=env)
         return state, reward, met, counts

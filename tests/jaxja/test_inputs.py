@@ -1,0 +1,89 @@
+"""The network input options (jaxja/nets/inputs.py) against NumPy references."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxja_envs
+from jaxja.nets import AttentionActorCritic, ConvLSTMActorCritic, NetConfig
+from jaxja.nets.agents import scalar_inputs
+from jaxja.nets.inputs import encode_image, image_channels
+
+TINY = NetConfig(conv_filters=4, num_heads=1, head_dim=4, basis_depth=4, scalar_fc=2,
+                 lstm_size=8, fc_sizes=(8,))
+ALL = dataclasses.replace(TINY, image_encoding="onehot", own_cell_channel=True,
+                          relative_coords=True, position_scale="grid")
+
+
+def _obs(seed=0, size=7):
+    env = jaxja_envs.make("Meetup", size=size)
+    obs, _ = env.reset(jax.random.key(seed))
+    return env, obs
+
+
+def test_raw_is_the_original_codes_over_ten():
+    _, obs = _obs()
+    x = encode_image(TINY, obs.image)
+    np.testing.assert_allclose(np.asarray(x), np.asarray(obs.image, np.float32) / 10.0)
+    assert image_channels(TINY) == 3
+
+
+def test_onehot_own_cell_and_relative_coords_match_numpy():
+    _, obs = _obs(3)
+    img = np.asarray(obs.image)  # [A, H, W, 3]
+    pos, dirs = np.asarray(obs.position), np.asarray(obs.direction)
+    x = np.asarray(encode_image(ALL, obs.image, obs.position, obs.direction))
+    A, H, W, _ = img.shape
+    assert x.shape == (A, H, W, 21 + 1 + 2) and image_channels(ALL) == 24
+    vec = {0: (1, 0), 1: (0, 1), 2: (-1, 0), 3: (0, -1)}
+    for a in range(A):
+        for y in range(H):
+            for xx in range(W):
+                ref = np.zeros(24, np.float32)
+                t, c, s = img[a, y, xx]
+                ref[t] = ref[11 + c] = ref[17 + s] = 1.0
+                ref[21] = float((xx, y) == tuple(pos[a]))
+                dx, dy = vec[int(dirs[a])]
+                rx, ry = xx - pos[a, 0], y - pos[a, 1]
+                ref[22] = (rx * dx + ry * dy) / max(H, W)  # ahead
+                ref[23] = (rx * -dy + ry * dx) / max(H, W)  # to the right
+                np.testing.assert_allclose(x[a, y, xx], ref, atol=1e-6)
+
+
+def test_right_is_where_a_right_turn_then_forward_goes():
+    # facing up (3): turning right faces +x, so the cell at x + 1 is 1/size to the right
+    image = jnp.zeros((5, 5, 3), jnp.uint8)
+    x = encode_image(ALL, image, jnp.array([2, 2]), jnp.array(3))
+    assert float(x[2, 3, 23]) == pytest.approx(1 / 5) and float(x[2, 3, 22]) == 0
+    assert float(x[1, 2, 22]) == pytest.approx(1 / 5)  # y - 1 is ahead when facing up
+
+
+def test_position_scale_grid():
+    _, obs = _obs(size=9)
+    tb = jax.tree.map(lambda v: v[None], obs)
+    s10 = np.asarray(scalar_inputs(tb, TINY))
+    sg = np.asarray(scalar_inputs(tb, ALL))
+    np.testing.assert_allclose(s10[..., :2], np.asarray(obs.position)[None] / 10.0)
+    np.testing.assert_allclose(sg[..., :2], np.asarray(obs.position)[None] / 8.0)
+    np.testing.assert_allclose(sg[..., 2:], s10[..., 2:])
+
+
+@pytest.mark.parametrize("cls", [AttentionActorCritic, ConvLSTMActorCritic])
+def test_networks_run_with_every_option(cls):
+    _, obs = _obs()
+    tb = jax.tree.map(lambda v: v[None], obs)  # [T=1, B=A, ...]
+    model = cls(ALL)
+    carry = cls.initial_carry(ALL, 3)
+    params = model.init(jax.random.key(0), carry, tb, jnp.ones((1, 3), bool))
+    _, (logits, value, _) = model.apply(params, carry, tb, jnp.ones((1, 3), bool))
+    assert logits.shape == (1, 3, 7) and np.isfinite(np.asarray(logits)).all()
+
+
+@pytest.mark.parametrize("field, value", [("image_encoding", "bits"), ("position_scale", 10),
+                                          ("own_cell_channel", 1), ("relative_coords", "yes")])
+def test_bad_options_are_refused(field, value):
+    with pytest.raises(ValueError, match=field):
+        dataclasses.replace(TINY, **{field: value}).validate()
