@@ -15,7 +15,7 @@ import pathlib
 import sys
 from typing import Any
 
-from jaxja.config import METHODS, PRESETS, describe, preset
+from jaxja.config import METHODS, PRESETS, describe, preset, preset_settings
 
 # train flags that map onto TrainConfig fields (flag name -> field, type)
 _FIELDS = {"total_steps": int, "num_envs": int, "rollout_len": int, "num_epochs": int,
@@ -55,7 +55,8 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--env", default="Meetup", help="any registered env name")
     t.add_argument("--method", default="ja", help=f"one of {', '.join(METHODS)}")
     t.add_argument("--preset", default="small", help=f"one of {', '.join(PRESETS)} "
-                   "(default small: a 6x6 grid and a small network, minutes on 2 cores; "
+                   "(default small: a 6x6 grid and a small network, minutes on 2 cores; for "
+                   "Meetup an 8x8 grid and the settings of docs/meetup-learning.md; "
                    "paper: the paper's sizes)")
     t.add_argument("--seeds", type=int, default=1, help="seeds run as one vmapped program")
     t.add_argument("--seed", type=int, default=0, help="first seed")
@@ -100,9 +101,7 @@ def _train(args: argparse.Namespace) -> None:
     if args.resume:
         config = None
     else:
-        base = PRESETS.get(args.preset)
-        if base is None:
-            raise ValueError(f"unknown preset {args.preset!r}: allowed {', '.join(PRESETS)}")
+        base = preset_settings(args.preset, args.env)
         merged = {**dict(base.get("env_overrides", ())), **env_overrides}
         config = preset(args.preset, env=args.env, method=args.method,
                         env_overrides=merged, **overrides)

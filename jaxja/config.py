@@ -166,11 +166,40 @@ PRESETS: dict[str, dict[str, Any]] = {
 }
 
 
-def preset(name: str, **overrides: Any) -> TrainConfig:
-    """A TrainConfig from a preset name and overrides."""
+# The small network with the input options that make Meetup learnable (docs/meetup-learning.md):
+# one-hot cells, a channel on the agent's own cell, each cell's offset from the agent in the
+# agent's frame, and the position scaled by the grid size.
+SEEING_SMALL_NET = dataclasses.replace(SMALL_NET, image_encoding="onehot", own_cell_channel=True,
+                                       relative_coords=True, position_scale="grid")
+
+# Per-env settings a preset adds for the env it trains, on top of PRESETS[name] (a caller's
+# settings still override them). `small` on Meetup: an 8x8 grid (6x6 layouts are crowded and
+# often unsolvable), the reward measured to the current target (no target-switch spikes), the
+# input options above, 64 envs per update, and 1M steps (docs/meetup-learning.md). The
+# original's behaviour is one flag away: --env-arg distance_reward=previous_target and
+# --net-arg image_encoding=raw ... (or --preset paper).
+PRESET_ENVS: dict[str, dict[str, dict[str, Any]]] = {
+    "small": {
+        "Meetup": dict(env_overrides=(("distance_reward", "current_target"), ("size", 8)),
+                       net=SEEING_SMALL_NET, num_envs=64, rollout_len=32, num_minibatches=2,
+                       total_steps=1_000_000, eval_every=81_920, eval_episodes=16,
+                       ent_coef=0.005),
+    },
+}
+
+
+def preset_settings(name: str, env: str | None = None) -> dict[str, Any]:
+    """The settings preset `name` gives for `env` (default: TrainConfig's env)."""
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r}: allowed {', '.join(PRESETS)}")
-    return TrainConfig().replace(**{**PRESETS[name], **overrides})
+    env = TrainConfig.env if env is None else env
+    return {**PRESETS[name], **PRESET_ENVS.get(name, {}).get(env, {})}
+
+
+def preset(name: str, **overrides: Any) -> TrainConfig:
+    """A TrainConfig from a preset name (and its per-env settings for overrides' env) and
+    overrides."""
+    return TrainConfig().replace(**{**preset_settings(name, overrides.get("env")), **overrides})
 
 
 def describe(config: TrainConfig) -> str:

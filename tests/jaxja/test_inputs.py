@@ -87,3 +87,22 @@ def test_networks_run_with_every_option(cls):
 def test_bad_options_are_refused(field, value):
     with pytest.raises(ValueError, match=field):
         dataclasses.replace(TINY, **{field: value}).validate()
+
+
+def test_small_preset_on_meetup_and_elsewhere_paper_unchanged():
+    from jaxja.config import SMALL_NET, describe, preset
+
+    cfg = preset("small", env="Meetup")
+    assert dict(cfg.env_overrides) == {"size": 8, "distance_reward": "current_target"}
+    assert cfg.net.image_encoding == "onehot" and cfg.net.relative_coords
+    assert "size=8*" in describe(cfg) and "distance_reward=current_target*" in describe(cfg)
+    other = preset("small", env="StagHunt")
+    assert dict(other.env_overrides) == {"size": 6} and other.net == SMALL_NET
+    assert preset("paper").net == NetConfig() and NetConfig().image_encoding == "raw"
+
+
+def test_cli_net_arg_is_checked_before_compiling(tmp_path, capsys):
+    from jaxja.cli import main
+
+    rc = main(["train", "--out", str(tmp_path / "r"), "--net-arg", "image_encoding=bits"])
+    assert rc == 2 and "image_encoding" in capsys.readouterr().err
