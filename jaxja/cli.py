@@ -101,7 +101,7 @@ def _train(args: argparse.Namespace) -> None:
     if args.resume:
         config = None
     else:
-        base = preset_settings(args.preset, args.env)
+        base = preset_settings(args.preset, args.env, args.method)
         merged = {**dict(base.get("env_overrides", ())), **env_overrides}
         config = preset(args.preset, env=args.env, method=args.method,
                         env_overrides=merged, **overrides)

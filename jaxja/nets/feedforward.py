@@ -20,6 +20,7 @@ import jax.numpy as jnp
 from jaxja.nets.agents import _HIDDEN_INIT, _POLICY_INIT, _VALUE_INIT, _Head
 from jaxja.nets.config import NetConfig
 from jaxja.nets.conv import Conv3x3
+from jaxja.nets.inputs import encode_image
 
 
 class _ImageTorso(nn.Module):
@@ -30,7 +31,9 @@ class _ImageTorso(nn.Module):
     @nn.compact
     def __call__(self, image: jax.Array) -> jax.Array:
         cfg = self.cfg
-        x = jnp.asarray(image).astype(jnp.float32) / 10.0
+        # raw codes / 10 (default) or one-hot cells (NetConfig.image_encoding); the image is
+        # shared by all agents here, so the per-agent channels are not available
+        x = encode_image(cfg, image)
         lead = x.shape[:-3]
         feats = nn.relu(Conv3x3(cfg.conv_filters, cfg.conv_impl, name="conv")(x))
         feats = feats.reshape(lead + (-1,))

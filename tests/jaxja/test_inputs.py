@@ -106,3 +106,23 @@ def test_cli_net_arg_is_checked_before_compiling(tmp_path, capsys):
 
     rc = main(["train", "--out", str(tmp_path / "r"), "--net-arg", "image_encoding=bits"])
     assert rc == 2 and "image_encoding" in capsys.readouterr().err
+
+
+def test_maddpg_keeps_only_the_onehot_option():
+    from jaxja.config import preset
+
+    cfg = preset("small", env="Meetup", method="maddpg")
+    assert cfg.net.image_encoding == "onehot" and not cfg.net.relative_coords
+    cfg.validate()
+    with pytest.raises(ValueError, match="maddpg"):
+        cfg.replace(net=ALL).validate()
+
+
+def test_feedforward_torso_reads_onehot():
+    from jaxja.nets.feedforward import Actor
+
+    _, obs = _obs()
+    cfg = dataclasses.replace(TINY, image_encoding="onehot")
+    scal = scalar_inputs(obs)  # [A, F]
+    params = Actor(cfg).init(jax.random.key(0), obs.image[0], scal[0])
+    assert params["params"]["torso"]["conv"]["kernel"].shape[-2] in (21, 9 * 21)
