@@ -62,16 +62,16 @@ def blind_walk_length(env, key, forward, episodes):
     return float(length.mean())
 
 
-@pytest.mark.slow
-def test_single_agent_learns_to_find_the_landmark_it_can_only_see():
+def train_and_measure(seed: int = 0) -> dict:
     cfg = preset("small", env="Meetup-SingleTarget", method="ippo", net=SEEING,
-                 env_overrides={"size": 8, "num_agents": 1}, total_steps=81_920,
-                 num_envs=32, rollout_len=32, eval_every=20_480, eval_episodes=64)
+                 env_overrides={"size": 8, "num_agents": 1}, total_steps=98_304,
+                 num_envs=32, rollout_len=32, num_minibatches=4, ent_coef=0.003,
+                 eval_every=24_576, eval_episodes=64)
     learner = make_ppo(cfg)
     env = learner.env
     blind = min(blind_walk_length(env, jax.random.PRNGKey(5), f, 256) for f in (0.5, 0.7, 0.8))
     uniform = blind_walk_length(env, jax.random.PRNGKey(6), 1 / 3, 256)
-    state = jax.jit(learner.init)(jax.random.PRNGKey(0))
+    state = jax.jit(learner.init)(jax.random.PRNGKey(seed))
     chunk = jax.jit(learner.chunk)
     for _ in range(cfg.num_chunks):
         state, metrics = chunk(state)
@@ -79,9 +79,15 @@ def test_single_agent_learns_to_find_the_landmark_it_can_only_see():
     hidden = jax.jit(make_evaluate(EraseLandmarks(env), learner.agents, 64, stochastic=False))(
         state.params, jax.random.PRNGKey(1))
     hidden_length = float(hidden["eval_length"])
-    info = dict(meetings=meetings, length=length, blind=blind, uniform=uniform,
-                hidden_length=hidden_length)
+    return dict(meetings=meetings, length=length, blind=blind, uniform=uniform,
+                hidden_length=hidden_length, loss=float(metrics["loss"]))
+
+
+@pytest.mark.slow
+def test_single_agent_learns_to_find_the_landmark_it_can_only_see():
+    info = train_and_measure(0)
+    meetings, length, blind = info["meetings"], info["length"], info["blind"]
     assert meetings >= 0.9, info
-    assert length < 0.5 * blind and length < 0.25 * uniform, info
-    assert hidden_length > 2 * length, info
-    assert np.isfinite(float(metrics["loss"]))
+    assert length < 0.5 * blind and length < 0.25 * info["uniform"], info
+    assert info["hidden_length"] > 2 * length, info
+    assert np.isfinite(info["loss"])
