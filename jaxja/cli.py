@@ -16,7 +16,7 @@ import pathlib
 import sys
 from typing import Any
 
-from jaxja.config import METHODS, PRESETS, TrainConfig, preset
+from jaxja.config import METHODS, PRESETS, TrainConfig, describe, preset, preset_settings
 from jaxja.flags import add_flags, given
 from jaxja.interrupts import RunInterrupted
 from jaxja.nets.config import NetConfig
@@ -44,7 +44,8 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--env", default="Meetup", help="any registered env name")
     t.add_argument("--method", default="ja", help=f"one of {', '.join(METHODS)}")
     t.add_argument("--preset", default="small", help=f"one of {', '.join(PRESETS)} "
-                   "(default small: a 6x6 grid and a small network, minutes on 2 cores; "
+                   "(default small: a 6x6 grid and a small network, minutes on 2 cores; for "
+                   "Meetup an 8x8 grid and the settings of docs/meetup-learning.md; "
                    "paper: the paper's sizes)")
     t.add_argument("--seeds", type=int, default=1, help="seeds run as one vmapped program")
     t.add_argument("--seed", type=int, default=0, help="first seed")
@@ -81,9 +82,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def _train_config(args: argparse.Namespace) -> TrainConfig:
     """The preset, then the flags given on top of it."""
-    base = PRESETS.get(args.preset)
-    if base is None:
-        raise ValueError(f"unknown preset {args.preset!r}: allowed {', '.join(PRESETS)}")
+    base = preset_settings(args.preset, args.env, args.method)
     env_overrides = {**dict(base.get("env_overrides", ())),
                      **parse_overrides(args.env_arg, "--env-arg")}
     net = dataclasses.replace(base.get("net", NetConfig()),
@@ -98,6 +97,8 @@ def _train(args: argparse.Namespace) -> None:
     from jaxja.runner import Run
 
     config = None if args.resume else _train_config(args)
+    if config is not None:
+        print(describe(config), flush=True)
     run = Run(config, args.out,
               num_seeds=args.seeds, seed=args.seed, resume=args.resume,
               overwrite=args.overwrite, progress=not args.no_progress)

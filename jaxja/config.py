@@ -111,6 +111,13 @@ class TrainConfig:
                 f"eval_every={self.eval_every} is shorter than one update "
                 f"(num_envs * rollout_len = {self.steps_per_update} env steps)")
         self.net.validate()
+        net = self.net
+        if self.method == "maddpg" and (net.own_cell_channel or net.relative_coords
+                                        or net.position_scale != "ten"):
+            raise ValueError(
+                "method 'maddpg' reads one image shared by all agents: NetConfig."
+                "own_cell_channel and relative_coords must be False and position_scale 'ten' "
+                "(image_encoding may be 'onehot')")
         env = self.make_env()  # unknown names and bad overrides fail here, before compiling
         if self.method in ("attention", "ja") and env.num_agents < 2 and self.method == "ja":
             raise ValueError("method 'ja' needs at least 2 agents to compare attention")
@@ -189,8 +196,62 @@ PRESETS: dict[str, dict[str, Any]] = {
 }
 
 
-def preset(name: str, **overrides: Any) -> TrainConfig:
-    """A TrainConfig from a preset name and overrides."""
+# The small network with the input options that make Meetup learnable (docs/meetup-learning.md):
+# one-hot cells, a channel on the agent's own cell, each cell's offset from the agent in the
+# agent's frame, and the position scaled by the grid size.
+SEEING_SMALL_NET = dataclasses.replace(SMALL_NET, image_encoding="onehot", own_cell_channel=True,
+                                       relative_coords=True, position_scale="grid")
+
+# Per-env settings a preset adds for the env it trains, on top of PRESETS[name] (a caller's
+# settings still override them). `small` on Meetup: an 8x8 grid (6x6 layouts are crowded and
+# often unsolvable), the reward measured to the current target (no target-switch spikes), the
+# input options above, 64 envs per update, and 1M steps (docs/meetup-learning.md). The
+# original's behaviour is one flag away: --env-arg distance_reward=previous_target and
+# --net-arg image_encoding=raw ... (or --preset paper).
+PRESET_ENVS: dict[str, dict[str, dict[str, Any]]] = {
+    "small": {
+        "Meetup": dict(env_overrides=(("distance_reward", "current_target"), ("size", 8)),
+                       net=SEEING_SMALL_NET, num_envs=64, rollout_len=32, num_minibatches=2,
+                       total_steps=1_000_000, eval_every=81_920, eval_episodes=16,
+                       ent_coef=0.005),
+    },
+}
+
+
+def preset_settings(name: str, env: str | None = None,
+                    method: str | None = None) -> dict[str, Any]:
+    """The settings preset `name` gives for `env` (default: TrainConfig's env) and `method`
+    (MADDPG's shared-image actors keep only the one-hot encoding of the input options)."""
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r}: allowed {', '.join(PRESETS)}")
-    return TrainConfig().replace(**{**PRESETS[name], **overrides})
+    env = TrainConfig.env if env is None else env
+    out = {**PRESETS[name], **PRESET_ENVS.get(name, {}).get(env, {})}
+    if method == "maddpg" and "net" in out:
+        out["net"] = dataclasses.replace(out["net"], own_cell_channel=False,
+                                         relative_coords=False, position_scale="ten")
+    return out
+
+
+def preset(name: str, **overrides: Any) -> TrainConfig:
+    """A TrainConfig from a preset name (and its per-env settings for overrides' env and
+    method) and overrides."""
+    settings = preset_settings(name, overrides.get("env"), overrides.get("method"))
+    return TrainConfig().replace(**{**settings, **overrides})
+
+
+def describe(config: TrainConfig) -> str:
+    """One line naming the env a run really trains (every env setting, overrides marked) and
+    the settings that matter most; the CLI prints it before compiling."""
+    env = config.make_env()
+    overrides = dict(config.env_overrides)
+    settings = " ".join(
+        f"{f.name}={getattr(env, f.name)}" + ("*" if f.name in overrides else "")
+        for f in dataclasses.fields(env) if f.name != "debug")
+    net = config.net
+    inputs = [net.image_encoding] + [n for n in ("own_cell_channel", "relative_coords")
+                                     if getattr(net, n)] + [f"position/{net.position_scale}"]
+    return (f"training {config.env} ({settings}; * = override) with {config.method}, "
+            f"{config.total_steps:,} steps, {config.num_envs} envs x {config.rollout_len}, "
+            f"lr {config.lr:g}, net conv {net.conv_filters} heads {net.num_heads}x"
+            f"{net.head_dim} lstm {net.lstm_size} fc {list(net.fc_sizes)}, inputs "
+            f"{'+'.join(inputs)}")
