@@ -1,4 +1,5 @@
-"""Greedy decentralised evaluation: each agent takes the argmax of its own policy."""
+"""Decentralised evaluation: each agent takes the argmax of its own policy (greedy, as in the
+paper), and, beside it, a sample from it (stochastic, as in training)."""
 
 from __future__ import annotations
 
@@ -8,17 +9,36 @@ import jax
 import jax.numpy as jnp
 
 from jaxja import bonus
-from jaxja.agents_io import agent_major
+from jaxja.agents_io import add_time, agent_major
+from jaxja.nets.agents import scalar_inputs
 from jaxja_envs.rollout import random_policy, rollout
 
 
+def sampled_actions(agents: Any, params: Any, carry: Any, obs_a: Any, starts: jax.Array,
+                    key: jax.Array):
+    """One step of the stochastic policy (the one that acts in training): (carry, actions
+    int32[A, N], maps [A, N, H, W] or None). Recurrent agents (`jaxja.policy.Agents`) and
+    MADDPG's feed-forward actors (the Gumbel-max sample of training is a categorical sample)."""
+    if hasattr(agents, "apply"):
+        carry, logits, _, maps = agents.apply(params, carry, add_time(obs_a), starts[None])
+        logits, maps = logits[:, 0], None if maps is None else maps[:, 0]
+    else:
+        logits, maps = agents.logits(params, obs_a.image[0], scalar_inputs(obs_a)), None
+    return carry, jax.random.categorical(key, logits, -1).astype(jnp.int32), maps
+
+
 def greedy_policy(agents: Any, params: Any, divergence: str = "jsd",
-                  aggregation: str = "shared", clip_threshold: float = 0.1):
-    """A rollout policy of the agents' argmax actions; it records (r_JA [N], divergence [N]) of
-    the attention maps when the agents have attention, else nothing."""
+                  aggregation: str = "shared", clip_threshold: float = 0.1,
+                  greedy: bool = True):
+    """A rollout policy of the agents' argmax actions (or, not `greedy`, sampled ones); it
+    records (r_JA [N], divergence [N]) of the attention maps when the agents have attention."""
 
     def policy(carry, obs, first, key):
-        carry, actions, maps = agents.act_greedy(params, carry, agent_major(obs), first)
+        if greedy:
+            carry, actions, maps = agents.act_greedy(params, carry, agent_major(obs), first)
+        else:
+            carry, actions, maps = sampled_actions(agents, params, carry, agent_major(obs),
+                                                   first, key)
         out = ()
         if maps is not None:
             per_env = maps.swapaxes(0, 1)  # [N, A, H, W]
@@ -36,32 +56,46 @@ def running_sum(x: jax.Array) -> jax.Array:
 
 
 def make_evaluate(env: Any, agents: Any, num_episodes: int, divergence: str = "jsd",
-                  aggregation: str = "shared", clip_threshold: float = 0.1):
+                  aggregation: str = "shared", clip_threshold: float = 0.1,
+                  stochastic: bool = True):
     """evaluate(params, key) -> dict of scalars over `num_episodes` episodes run in parallel.
 
     `agents` has `.initial_carry(n)` and `.act_greedy(params, carry, obs_a, starts)` returning
     (carry, actions [A, N], maps [A, N, H, W] or None).
+
+    Greedy (argmax) episodes give `eval_return`, `eval_length`, `eval_<event>`, ... as in the
+    paper. With `stochastic`, the same number of episodes with actions sampled from the policy
+    (as in training) gives the same figures under `eval_stoch_...`: a near-uniform recurrent
+    policy's argmax can loop (turning on the spot) or deadlock two agents facing each other for
+    the whole episode, so greedy figures alone can hide what the policy has learned.
     """
 
     def evaluate(params: Any, key: jax.Array) -> dict[str, jax.Array]:
-        policy = greedy_policy(agents, params, divergence, aggregation, clip_threshold)
+        # The greedy pass uses `key` exactly as before the stochastic pass existed.
+        out = run(params, key, True, "eval_")
+        if stochastic:
+            out.update(run(params, jax.random.fold_in(key, 1), False, "eval_stoch_"))
+        return out
+
+    def run(params: Any, key: jax.Array, greedy: bool, prefix: str) -> dict[str, jax.Array]:
+        policy = greedy_policy(agents, params, divergence, aggregation, clip_threshold, greedy)
         _, traj = rollout(env, policy, key, env.max_steps, num_episodes,
                           agents.initial_carry(num_episodes))
         alive = traj.alive  # [T, N]: the episode had not ended before the step
         ret = (traj.reward * alive[..., None]).sum(0)  # [N, A]
         length = alive.sum(0)
         steps = jnp.maximum(length.sum(), 1)
-        out = {"eval_return": ret.sum(-1).mean(), "eval_length": length.mean()}
+        out = {"return": ret.sum(-1).mean(), "length": length.mean()}
         if agents.has_attention:
             r_ja, div = traj.out
             per_step = jnp.stack([(r_ja * alive).sum(1), (div * alive).sum(1)], -1)  # [T, 2]
             total = running_sum(per_step)
-            out["eval_ja_bonus"], out["eval_divergence"] = total[0] / steps, total[1] / steps
+            out["ja_bonus"], out["divergence"] = total[0] / steps, total[1] / steps
         else:
-            out["eval_ja_bonus"] = out["eval_divergence"] = jnp.float32(jnp.nan)
+            out["ja_bonus"] = out["divergence"] = jnp.float32(jnp.nan)
         for name, e in traj.info["events"].items():
-            out[f"eval_{name}"] = (e * alive).sum(0).mean()
-        return out
+            out[name] = (e * alive).sum(0).mean()
+        return {prefix + k: v for k, v in out.items()}
 
     return evaluate
 

@@ -6,6 +6,7 @@ import dataclasses
 
 from jaxja.flags import setting
 from jaxja.nets.conv import CONV_IMPLS
+from jaxja.nets.inputs import IMAGE_ENCODINGS, POSITION_SCALES
 
 
 @dataclasses.dataclass(frozen=True)
@@ -22,6 +23,14 @@ class NetConfig:
                              CONV_IMPLS)
     # True: fully unrolled (benchmarks count FLOPs so)
     scan_unroll: int | bool = setting(1, "unroll of the recurrent time scan")
+    # Input options (jaxja/nets/inputs.py); the defaults are the paper's / original's inputs.
+    image_encoding: str = setting("raw", "image input: raw codes / 10 (the original) or one-hot "
+                                  "type, colour and state channels", IMAGE_ENCODINGS)
+    own_cell_channel: bool = setting(False, "add a channel that is 1 on the agent's own cell")
+    relative_coords: bool = setting(False, "add each cell's (ahead, right) offset from the "
+                                    "agent, / grid size")
+    position_scale: str = setting("ten", "scalar position / 10 (ten, the original) or / (grid "
+                                  "size - 1)", POSITION_SCALES)
 
     @property
     def attention_dim(self) -> int:
@@ -50,4 +59,14 @@ class NetConfig:
             raise ValueError(
                 f"NetConfig.conv_impl must be one of {CONV_IMPLS}, got {self.conv_impl!r}"
             )
+        if self.image_encoding not in IMAGE_ENCODINGS:
+            raise ValueError(f"NetConfig.image_encoding must be one of {IMAGE_ENCODINGS}, "
+                             f"got {self.image_encoding!r}")
+        if self.position_scale not in POSITION_SCALES:
+            raise ValueError(f"NetConfig.position_scale must be one of {POSITION_SCALES}, "
+                             f"got {self.position_scale!r}")
+        for name in ("own_cell_channel", "relative_coords"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"NetConfig.{name} must be True or False, "
+                                 f"got {getattr(self, name)!r}")
         return self
