@@ -52,3 +52,18 @@ def new_key(rng: np.random.Generator) -> jax.Array:
 
 def events(info: dict) -> dict[str, int]:
     return {k: int(v) for k, v in info.get("events", {}).items()}
+
+
+def render(render_mode: str | None, env: Any, state: Any, tile: int) -> np.ndarray | None:
+    """An adapter's `render()`: the frame of `state` with render_mode 'rgb_array'."""
+    if render_mode is None:
+        import gymnasium  # both adapters' libraries have it
+
+        gymnasium.logger.warn("render() was called without a render_mode; make the env with "
+                              "render_mode='rgb_array'")
+        return None
+    if state is None:
+        raise RuntimeError("call reset() before render()")
+    from jaxja_envs.render import render_state
+
+    return render_state(env, state, tile)

@@ -92,15 +92,7 @@ class GymnasiumEnv(gymnasium.Env):
                 bool(info["truncated"]), {"events": _host.events(info)})
 
     def render(self):
-        if self.render_mode is None:
-            gymnasium.logger.warn("render() was called without a render_mode; make the env "
-                                  "with render_mode='rgb_array'")
-            return None
-        if self._state is None:
-            raise RuntimeError("call reset() before render()")
-        from jaxja_envs.render import render_state
-
-        return render_state(self.env, self._state, self.tile)
+        return _host.render(self.render_mode, self.env, self._state, self.tile)
 
 
 def register_ids() -> None:
