@@ -91,6 +91,8 @@ def _train_config(args: argparse.Namespace) -> TrainConfig:
                               **given(args, [f.name for f in dataclasses.fields(NetConfig)]))
     train = given(args, [f.name for f in dataclasses.fields(TrainConfig)
                          if f.name not in _NOT_FLAGS])
+    if train.get("experts"):  # the run directory is recorded as an absolute path
+        train["experts"] = str(pathlib.Path(train["experts"]).resolve())
     return preset(args.preset, env=args.env, method=args.method, env_overrides=env_overrides,
                   net=net, **train)
 

@@ -54,6 +54,12 @@ class TrainConfig:
     # target = (1 - tau) target + tau online: the paper's 0.99 Polyak
     maddpg_tau: float = setting(0.01, "MADDPG Polyak rate of the targets")
     maddpg_gumbel_temperature: float = setting(1.0, "MADDPG Gumbel-softmax temperature")
+    # experts (the paper's section 5.3): frozen agents loaded from another run
+    experts: str = setting("", "run directory whose final checkpoint gives frozen expert "
+                           "agents ('' for none); they act and attend but never learn")
+    expert_agents: tuple[int, ...] = setting((), "agent positions the experts fill "
+                                             "(default: all but the last)")
+    expert_seed: int = setting(0, "which seed (index) of the expert run to load")
     net: NetConfig = setting(NetConfig(), "the networks")
 
     # ----- derived sizes -------------------------------------------------------------------
@@ -119,9 +125,35 @@ class TrainConfig:
                 "own_cell_channel and relative_coords must be False and position_scale 'ten' "
                 "(image_encoding may be 'onehot')")
         env = self.make_env()  # unknown names and bad overrides fail here, before compiling
+        self._validate_experts(env.num_agents)
         if self.method in ("attention", "ja") and env.num_agents < 2 and self.method == "ja":
             raise ValueError("method 'ja' needs at least 2 agents to compare attention")
         return self
+
+    def _validate_experts(self, num_agents: int) -> None:
+        if not self.experts:
+            if self.expert_agents:
+                raise ValueError("expert_agents is set but experts (the expert run) is not")
+            return
+        if self.method == "maddpg":
+            raise ValueError("experts: method 'maddpg' cannot hold frozen experts; use ippo, "
+                             "attention or ja")
+        positions = self.expert_positions(num_agents)
+        bad = [i for i in positions if not 0 <= i < num_agents]
+        if bad or len(set(positions)) != len(positions):
+            raise ValueError(f"expert_agents={list(self.expert_agents)}: must be distinct "
+                             f"agent positions in 0..{num_agents - 1}")
+        if len(positions) >= num_agents:
+            raise ValueError(f"expert_agents={list(positions)}: at least one of the "
+                             f"{num_agents} agents must learn")
+        if self.expert_seed < 0:
+            raise ValueError(f"expert_seed={self.expert_seed}: must be >= 0")
+
+    def expert_positions(self, num_agents: int) -> tuple[int, ...]:
+        """The agent positions the experts fill: expert_agents, or all but the last."""
+        if not self.experts:
+            return ()
+        return self.expert_agents or tuple(range(num_agents - 1))
 
     # ----- (de)serialisation ----------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
@@ -139,6 +171,8 @@ class TrainConfig:
             raise ValueError("net and env_overrides must be JSON objects")
         net = {k: tuple(v) if k == "fc_sizes" and isinstance(v, list) else v
                for k, v in net.items()}
+        if isinstance(d.get("expert_agents"), list):
+            d["expert_agents"] = tuple(d["expert_agents"])
         _check_fields(NetConfig, net, "net.")
         _check_fields(cls, d)
         return cls(**d, net=NetConfig(**net), env_overrides=_freeze(overrides))

@@ -64,7 +64,8 @@ def make_evaluate(env: Any, agents: Any, num_episodes: int, divergence: str = "j
     (carry, actions [A, N], maps [A, N, H, W] or None).
 
     Greedy (argmax) episodes give `eval_return`, `eval_length`, `eval_<event>`, ... as in the
-    paper. With `stochastic`, the same number of episodes with actions sampled from the policy
+    paper, and with several agents `eval_return_agent<i>`, agent i's share. With
+    `stochastic`, the same number of episodes with actions sampled from the policy
     (as in training) gives the same figures under `eval_stoch_...`: a near-uniform recurrent
     policy's argmax can loop (turning on the spot) or deadlock two agents facing each other for
     the whole episode, so greedy figures alone can hide what the policy has learned.
@@ -86,6 +87,8 @@ def make_evaluate(env: Any, agents: Any, num_episodes: int, divergence: str = "j
         length = alive.sum(0)
         steps = jnp.maximum(length.sum(), 1)
         out = {"return": ret.sum(-1).mean(), "length": length.mean()}
+        if ret.shape[-1] > 1:  # who earns it (novices beside experts, for one)
+            out.update({f"return_agent{i}": ret[:, i].mean() for i in range(ret.shape[-1])})
         if agents.has_attention:
             r_ja, div = traj.out
             per_step = jnp.stack([(r_ja * alive).sum(1), (div * alive).sum(1)], -1)  # [T, 2]

@@ -27,6 +27,7 @@ from jaxja import bonus
 from jaxja.agents_io import add_time, agent_major
 from jaxja.config import TrainConfig
 from jaxja.evaluation import make_evaluate
+from jaxja.experts import Experts, keep_frozen, load_experts, put_experts
 from jaxja.gae import gae
 from jaxja.learner import Learner, Metrics, make_optimizer, run_chunk, training_env
 from jaxja.policy import Agents
@@ -86,10 +87,10 @@ _AGENT_AXES = Batch(carry0=0, obs=0, starts=None, actions=0, log_probs=0, values
 
 
 def init_state(env: Any, agents: Agents, tx: optax.GradientTransformation, num_envs: int,
-               key: jax.Array) -> PPOState:
+               key: jax.Array, experts: Experts | None = None) -> PPOState:
     k_env, k_net, key = jax.random.split(key, 3)
     obs, env_state = jax.vmap(env.reset)(jax.random.split(k_env, num_envs))
-    params = agents.init(k_net, agent_major(obs))
+    params = put_experts(experts, agents.init(k_net, agent_major(obs)))
     return PPOState(params=params, opt_state=jax.vmap(tx.init)(params), env_state=env_state,
                     obs=obs, starts=jnp.ones((num_envs,), bool),
                     carry=agents.initial_carry(num_envs), key=key, env_steps=jnp.int32(0),
@@ -230,8 +231,10 @@ def run_epochs(model: Any, tx: optax.GradientTransformation, config: TrainConfig
 
 
 def ppo_update(env: Any, agents: Agents, tx: optax.GradientTransformation, config: TrainConfig,
-               state: PPOState, _: Any = None) -> tuple[PPOState, Metrics]:
-    """One update: collect, add the bonus, advantages, epochs of minibatches."""
+               state: PPOState, _: Any = None,
+               experts: Experts | None = None) -> tuple[PPOState, Metrics]:
+    """One update: collect, add the bonus, advantages, epochs of minibatches; experts' rows
+    of the parameters and optimiser state are put back as they were."""
     start = state
     state, traj = collect_trajectory(env, agents, config.rollout_len, state)
     train = add_bonus(config, traj, start.env_steps)
@@ -243,6 +246,9 @@ def ppo_update(env: Any, agents: Agents, tx: optax.GradientTransformation, confi
     key, k_epochs = jax.random.split(state.key)
     params, opt_state, aux = run_epochs(agents.model, tx, config, state.params, state.opt_state,
                                         data, k_epochs)
+    if experts is not None:
+        params, opt_state = keep_frozen(experts.frozen, (params, opt_state),
+                                        (state.params, state.opt_state))
     metrics = {k: v.mean() for k, v in aux.items()}
     finite = jnp.isfinite(jnp.stack([aux["loss"].sum(), aux["value_loss"].sum()])).all()
     metrics.update(train_return_sum=traj.episode_return.sum(),
@@ -266,12 +272,15 @@ def make_ppo(config: TrainConfig) -> Learner:
     env = training_env(base_env)
     agents = Agents(config.method, config.net, base_env.num_agents)
     tx = ppo_optimizer(config)
+    init = functools.partial(init_state, env, agents, tx, config.num_envs)
+    like = jax.eval_shape(init, jax.random.PRNGKey(0)).params
+    experts = load_experts(config, base_env.num_agents, like)
     evaluate = make_evaluate(base_env, agents, config.eval_episodes, config.divergence,
                              config.aggregation, config.clip_threshold)
-    update = functools.partial(ppo_update, env, agents, tx, config)
+    update = functools.partial(ppo_update, env, agents, tx, config, experts=experts)
     policy_params = lambda s: s.params  # noqa: E731
     chunk = functools.partial(run_chunk, update, evaluate, policy_params,
                               config.updates_per_chunk, nan_mean=("ja_bonus", "divergence"))
     return Learner(config=config, env=base_env, agents=agents,
-                   init=functools.partial(init_state, env, agents, tx, config.num_envs),
+                   init=functools.partial(init, experts=experts),
                    chunk=chunk, evaluate=evaluate, policy_params=policy_params)
