@@ -10,6 +10,7 @@ import jax
 import numpy as np
 
 from jaxja.agents_io import agent_major
+from jaxja.attention_figure import attention_figure
 from jaxja_envs.render import overlay_heatmaps, render_image, write_gif
 from jaxja_envs.rollout import rollout
 
@@ -44,22 +45,23 @@ def attention_frames(images: np.ndarray, maps: np.ndarray, alive: np.ndarray,
 
 
 def write_attention(env: Any, agents: Any, params: Any, key: jax.Array, out: pathlib.Path,
-                    tile: int = 24, steps: int | None = None, overwrite: bool = False) -> Path:
-    """A GIF (out ends with .gif) or a PNG of a middle frame (.png) of a greedy episode."""
+                    tile: int = 24, steps: int | None = None, overwrite: bool = False,
+                    title: str = "") -> Path:
+    """A GIF (out ends with .gif) of a greedy episode, or (.png) a figure of a few of its
+    steps with one panel per agent (`jaxja.attention_figure`)."""
     if not agents.has_attention:
         raise ValueError("this run's agents have no attention (method ippo or maddpg); "
                          "train with --method attention or ja")
-    images, maps, alive = greedy_episode(env, agents, params, key, steps)
-    frames = attention_frames(images, maps, alive, tile)
     out = pathlib.Path(out)
-    if out.suffix.lower() == ".gif":
-        return write_gif(frames, out, fps=4, overwrite=overwrite)
+    if out.suffix.lower() not in (".gif", ".png"):
+        raise ValueError(f"{out}: the picture must end with .gif or .png")
     if out.exists() and not overwrite:
         raise FileExistsError(f"{out} exists; pass overwrite=True (--overwrite) to replace it")
-    import imageio.v3 as iio
-
-    iio.imwrite(out, frames[len(frames) // 2])
-    return out
+    images, maps, alive = greedy_episode(env, agents, params, key, steps)
+    if out.suffix.lower() == ".gif":
+        return write_gif(attention_frames(images, maps, alive, tile), out, fps=4,
+                         overwrite=overwrite)
+    return attention_figure(images, maps, alive, out, title, tile=max(tile // 2, 8))
 
 
 Path = pathlib.Path

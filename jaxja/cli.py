@@ -4,6 +4,7 @@
     jaxja eval --run runs/meetup-ja --env Meetup-MultiTarget --episodes 30
     jaxja attention --run runs/meetup-ja --out attention.gif
     jaxja plot --runs runs/meetup-ippo runs/meetup-ja --out compare.png
+    jaxja reproduce --budget cpu --out study/
 """
 
 from __future__ import annotations
@@ -76,6 +77,21 @@ def _parser() -> argparse.ArgumentParser:
     a.add_argument("--tile", type=int, default=24)
     a.add_argument("--overwrite", action="store_true")
 
+    r = sub.add_parser("reproduce", help="the paper's claims as one resumable study: trains "
+                       "what is missing, writes DIR/REPORT.md, DIR/results.json, DIR/figures")
+    r.add_argument("--budget", default="smoke", help="smoke (minutes on 2 cores: checks the "
+                   "pipeline, measures nothing), cpu (about two hours on 2 cores: smaller grids "
+                   "and networks, said in the report), paper (the paper's sizes and 25M steps)")
+    r.add_argument("--out", required=True, help="study directory")
+    r.add_argument("--only", default=None, metavar="CLAIM,...",
+                   help="claims to run: meetup, staghunt, colorgather, attention, "
+                   "generalisation, experts, divergences, cost (default: all)")
+    r.add_argument("--seeds", type=int, default=None,
+                   help="seeds per run (default: the budget's, 2 for smoke and cpu, 5 paper)")
+    r.add_argument("--resume", action="store_true",
+                   help="continue the study in --out: finished runs are skipped")
+    r.add_argument("--no-progress", action="store_true")
+
     pl = sub.add_parser("plot", help="compare runs on one figure (mean and std over seeds)")
     pl.add_argument("--runs", nargs="+", required=True)
     pl.add_argument("--out", required=True)
@@ -117,7 +133,8 @@ def _train(args: argparse.Namespace) -> None:
 
         path = write_attention(run.learner.env, run.learner.agents, seed_params(run, state, 0),
                                jax.random.PRNGKey(0), run.out / "attention.png",
-                               overwrite=True)
+                               overwrite=True, title=f"{run.config.env}, {run.config.method}, "
+                               "seed 0, greedy")
         print(f"wrote {path}")
 
 
@@ -149,6 +166,14 @@ def _attention(args: argparse.Namespace) -> None:
     print(f"wrote {path}")
 
 
+def _reproduce(args: argparse.Namespace) -> None:
+    from jaxja.study import reproduce
+
+    path = reproduce(args.budget, args.out, args.only, args.seeds, args.resume,
+                     progress=not args.no_progress)
+    print(f"wrote {path}")
+
+
 def _plot(args: argparse.Namespace) -> None:
     from jaxja.plots import plot_runs, read_metrics
 
@@ -164,7 +189,8 @@ def _plot(args: argparse.Namespace) -> None:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        {"train": _train, "eval": _eval, "attention": _attention, "plot": _plot}[
+        {"train": _train, "eval": _eval, "attention": _attention, "plot": _plot,
+         "reproduce": _reproduce}[
             args.command](args)
     except (ValueError, TypeError, FileExistsError, FileNotFoundError) as err:
         print(f"jaxja {args.command}: error: {err}", file=sys.stderr)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pathlib
+import warnings
 from typing import Any
 
 import jax
@@ -59,7 +60,9 @@ def evaluate_run(run_dir: str | pathlib.Path, env_name: str | None = None, episo
     keys = jax.vmap(jax.random.PRNGKey)(10_000 + np.arange(run.num_seeds))
     out = jax.device_get(jax.jit(jax.vmap(evaluate))(params, keys))
     per_seed = {k: np.asarray(v).tolist() for k, v in out.items()}
+    with warnings.catch_warnings():  # all-NaN metrics (no attention) stay NaN, quietly
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mean = {k: float(np.nanmean(v)) for k, v in out.items()}
+        std = {k: float(np.nanstd(v)) for k, v in out.items()}
     return {"run": str(run_dir), "env": env_name, "episodes": episodes,
-            "method": cfg.method, "per_seed": per_seed,
-            "mean": {k: float(np.nanmean(v)) for k, v in out.items()},
-            "std": {k: float(np.nanstd(v)) for k, v in out.items()}}
+            "method": cfg.method, "per_seed": per_seed, "mean": mean, "std": std}

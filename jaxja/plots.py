@@ -34,11 +34,17 @@ def curves(rows: list[dict[str, float]], key: str) -> tuple[np.ndarray, np.ndarr
     return steps, mean, std
 
 
-def plot_runs(runs: dict[str, list[dict[str, float]]], out: pathlib.Path, title: str = "") -> None:
-    """One panel per metric, one line (mean, +-1 std shaded) per run label."""
-    fig, axes = plt.subplots(1, len(PANELS), figsize=(4.2 * len(PANELS), 3.4))
+def plot_runs(runs: dict[str, list[dict[str, float]]], out: pathlib.Path, title: str = "",
+              panels: tuple[tuple[str, str], ...] = PANELS,
+              baselines: dict[str, float] | None = None, dpi: int = 110) -> None:
+    """One panel per metric, one line (mean, +-1 std shaded) per run label; `baselines`
+    (metric -> value, e.g. a random policy's) are drawn dashed."""
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4), squeeze=False)
+    axes = axes[0]
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for ax, (key, label) in zip(axes, PANELS, strict=True):
+    for ax, (key, label) in zip(axes, panels, strict=True):
+        if baselines and key in baselines:
+            ax.axhline(baselines[key], color="grey", ls="--", lw=1, label="random policy")
         for i, (name, rows) in enumerate(runs.items()):
             steps, mean, std = curves(rows, key)
             if not np.isfinite(mean).any():
@@ -49,10 +55,11 @@ def plot_runs(runs: dict[str, list[dict[str, float]]], out: pathlib.Path, title:
         ax.set_title(label, fontsize=10)
         ax.set_xlabel("env steps")
         ax.grid(alpha=0.3)
-    handles, labels = axes[1].get_legend_handles_labels()
+    handles, labels = max((ax.get_legend_handles_labels() for ax in axes),
+                          key=lambda hl: len(hl[0]))
     axes[0].legend(handles, labels, fontsize=8)
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(out, dpi=110)
+    fig.savefig(out, dpi=dpi)
     plt.close(fig)

@@ -12,6 +12,7 @@ import math
 import pathlib
 import signal
 import time
+from collections.abc import Callable
 from typing import Any
 
 import jax
@@ -89,12 +90,14 @@ class Run:
         return state, done
 
     # ----- the loop ------------------------------------------------------------------------
-    def train(self, stop_after: int | None = None, handle_signals: bool = False) -> Any:
+    def train(self, stop_after: int | None = None, handle_signals: bool = False,
+              on_chunk: Callable[[int], None] | None = None) -> Any:
         """Run every remaining chunk (or `stop_after` more); returns the final state. With
-        `handle_signals` (the CLI), SIGINT and SIGTERM stop it cleanly (RunInterrupted)."""
+        `handle_signals` (the CLI), SIGINT and SIGTERM stop it cleanly (RunInterrupted).
+        `on_chunk(env_steps)` is called after each chunk is saved (a study's progress)."""
         try:
             with StopOnSignal() if handle_signals else NoSignals() as stop:
-                state = self._train(stop, stop_after)
+                state = self._train(stop, stop_after, on_chunk or (lambda steps: None))
             self.plot()
             return state
         finally:
@@ -102,7 +105,8 @@ class Run:
                 self.tensorboard.close()
             self.release()
 
-    def _train(self, stop: Any, stop_after: int | None) -> Any:
+    def _train(self, stop: Any, stop_after: int | None,
+               on_chunk: Callable[[int], None]) -> Any:
         state, done = self.initial_state()
         total = self.config.num_chunks
         todo = total if stop_after is None else min(total, done + stop_after)
@@ -127,6 +131,7 @@ class Run:
             with rundir.writing(self.checkpoints.dir / str(chunk + 1), chunk, self.out):
                 self.checkpoints.save(chunk + 1, state)
             bar.update(self.config.steps_per_chunk)
+            on_chunk(self.config.steps_per_chunk)
             bar.set_postfix(eval_return=f"{np.mean(metrics['eval_return']):.2f}",
                             steps_per_s=f"{steps_per_s:,.0f}")
             if stop.signum is not None and chunk + 1 < todo:

@@ -2,6 +2,7 @@
 
 import json
 
+import imageio.v3 as iio
 import pytest
 
 from jaxja.cli import main
@@ -64,6 +65,11 @@ def test_attention_gif_and_plot(trained, tmp_path):
     assert main(["attention", "--run", str(trained), "--out", str(gif), "--steps", "5"]) == 0
     assert gif.stat().st_size > 0
     assert main(["attention", "--run", str(trained), "--out", str(gif)]) == 2  # no overwrite
+    figure = tmp_path / "att.png"  # the readable figure: steps x (scene + one panel per agent)
+    assert main(["attention", "--run", str(trained), "--out", str(figure)]) == 0
+    height, width = iio.imread(figure).shape[:2]
+    assert width >= 600 and height >= 600, (width, height)
+    assert main(["attention", "--run", str(trained), "--out", str(tmp_path / "a.jpg")]) == 2
     png = tmp_path / "cmp.png"
     assert main(["plot", "--runs", str(trained), "--out", str(png)]) == 0
     assert png.stat().st_size > 0

@@ -1,0 +1,103 @@
+"""`jaxja reproduce`: the paper's study as one resumable command.
+
+    reproduce("smoke", "study/")  # trains what is missing, then writes study/REPORT.md
+
+Each claim trains the runs it needs (once for the whole study, under DIR/runs/NAME), then is
+measured and written into DIR/REPORT.md and DIR/results.json; a claim whose runs are all there
+is reported even when another invocation (`only`) trained them.
+"""
+
+from __future__ import annotations
+
+import pathlib
+import time
+
+from tqdm.auto import tqdm
+
+from jaxja.interrupts import RunInterrupted
+from jaxja.study.claims import ANALYSES, Context, Section
+from jaxja.study.execute import check_same_run, chunks_done, run_dir, steps_left, train_runs
+from jaxja.study.matrix import BUDGETS, CLAIMS, RunSpec, claim_runs, parse_claims, run_specs
+from jaxja.study.report import write_report
+
+__all__ = ["BUDGETS", "CLAIMS", "reproduce"]
+
+
+def reproduce(budget: str, out: str | pathlib.Path, only: str | None = None,
+              seeds: int | None = None, resume: bool = False,
+              progress: bool = True) -> pathlib.Path:
+    """Train and measure the claims `only` (default: all) at `budget`; returns REPORT.md."""
+    if budget not in BUDGETS:
+        raise ValueError(f"--budget {budget!r}: allowed {', '.join(BUDGETS)}")
+    plan, claims = BUDGETS[budget], parse_claims(only)
+    seeds = plan.seeds if seeds is None else seeds
+    if seeds < 2:
+        raise ValueError(f"--seeds {seeds}: a study needs at least 2 seeds (standard "
+                         "deviations and comparisons are over seeds)")
+    out = pathlib.Path(out)
+    _check_out(out, resume)
+    specs = run_specs(plan, out, seeds)
+    todo = _ordered(specs, claims)
+    for spec in todo:  # a study directory of other settings fails before anything trains
+        if (run_dir(out, spec.name) / "config.json").exists():
+            check_same_run(spec, run_dir(out, spec.name))
+    ctx, sections, t0 = Context(out, plan, specs), {}, time.perf_counter()
+    bar = tqdm(total=sum(steps_left(s, out) for s in todo), unit="step", desc="study",
+               disable=not progress, dynamic_ncols=True)
+    try:
+        for claim in claims:
+            names = _ordered(specs, (claim,))
+            bar.set_description(f"study: {claim}")
+            train_runs(names, out, progress=False, on_steps=bar.update)
+            sections[claim] = ANALYSES[claim](ctx)
+            _write(out, ctx, sections, time.perf_counter() - t0)
+    except RunInterrupted as stop:
+        raise RunInterrupted(f"study stopped: what is finished is kept in {out}; continue "
+                             f"with `jaxja reproduce --budget {budget} --out {out} --resume`",
+                             stop.signum, stop.busy) from None
+    finally:
+        bar.close()
+    return _write(out, ctx, sections, time.perf_counter() - t0)
+
+
+def _check_out(out: pathlib.Path, resume: bool) -> None:
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out}: exists and is not a directory")
+    started = out.is_dir() and any(out.iterdir())
+    if started and not resume:
+        raise FileExistsError(f"{out} holds a study already; pass --resume to continue it "
+                              "(finished runs are kept), or choose another --out")
+    out.mkdir(parents=True, exist_ok=True)
+
+
+def _ordered(specs: dict[str, RunSpec], claims: tuple[str, ...]) -> list[RunSpec]:
+    """The runs of `claims`, each once, a run's `needs` before it."""
+    names: list[str] = []
+    for claim in claims:
+        for name in claim_runs(claim):
+            for n in (specs[name].needs, name):
+                if n is not None and n not in names:
+                    names.append(n)
+    return [specs[n] for n in names]
+
+
+def _finished(ctx: Context, claim: str) -> bool:
+    if claim == "cost":  # measured once, when asked for: it times updates
+        return all((ctx.out / "evals" / f"cost-{m}.json").exists() for m in ("attention", "ja"))
+    return all((run_dir(ctx.out, n) / "config.json").exists() and chunks_done(
+        run_dir(ctx.out, n)) >= ctx.specs[n].config.num_chunks for n in claim_runs(claim))
+
+
+def _write(out: pathlib.Path, ctx: Context, sections: dict[str, Section],
+           seconds: float) -> pathlib.Path:
+    """The report of the claims measured now, and of those whose runs were trained before."""
+    missing = {}
+    for claim in CLAIMS:
+        if claim in sections:
+            continue
+        if _finished(ctx, claim):
+            sections[claim] = ANALYSES[claim](ctx)
+        else:
+            missing[claim] = "not run yet (`--only " + claim + " --resume`)"
+    ordered = {c: sections[c] for c in CLAIMS if c in sections}
+    return write_report(out, ctx.budget, ctx.specs, ordered, missing, seconds)

@@ -1,0 +1,311 @@
+"""One function per claim of the paper: read the study's runs, measure, draw, and say whether
+the claim holds at this budget (`Section`)."""
+
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+from typing import Any
+
+import numpy as np
+
+from jaxja.plots import plot_runs, read_metrics
+from jaxja.study import measures, stats
+from jaxja.study.execute import run_dir
+from jaxja.study.matrix import BASE_ENVS, Budget, RunSpec, claim_runs
+
+
+@dataclasses.dataclass
+class Section:
+    claim: str
+    title: str
+    paper: str  # what the paper claims
+    runs: list[str]  # the runs it reads
+    lines: list[str]  # the section's numbers and tables (markdown)
+    verdict: str
+    why: str
+    figures: list[str] = dataclasses.field(default_factory=list)
+    numbers: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+
+@dataclasses.dataclass
+class Context:
+    out: pathlib.Path
+    budget: Budget
+    specs: dict[str, RunSpec]
+    _rows: dict[str, list[dict[str, float]]] = dataclasses.field(default_factory=dict)
+
+    def rows(self, name: str) -> list[dict[str, float]]:
+        if name not in self._rows:
+            self._rows[name] = read_metrics(run_dir(self.out, name) / "metrics.csv")
+        return self._rows[name]
+
+    def random(self, name: str) -> float:
+        cfg = self.specs[name].config
+        return measures.cached(self.out / "evals" / f"random-{cfg.env}-{name}.json",
+                               lambda: {"return": measures.random_return(cfg)})["return"]
+
+    def figure(self, name: str) -> pathlib.Path:
+        (self.out / "figures").mkdir(parents=True, exist_ok=True)
+        return self.out / "figures" / name
+
+
+def _label(name: str) -> str:
+    return name.split("-", 1)[1]
+
+
+def _curves(ctx: Context, names: tuple[str, ...], panels: tuple[tuple[str, str], ...],
+            file: str, title: str, baseline: str | None = None) -> str:
+    runs = {_label(n): ctx.rows(n) for n in names}
+    base = {"eval_return": ctx.random(baseline)} if baseline else None
+    plot_runs(runs, ctx.figure(file), title=title, panels=panels, baselines=base, dpi=80)
+    return f"figures/{file}"
+
+
+def _pairs(ctx: Context, names: tuple[str, ...], key: str,
+           last: int | None = None) -> tuple[list[str], list[str]]:
+    """Each consecutive pair compared up to the last step both reached: (signs, lines)."""
+    signs, lines = [], []
+    for a, b in zip(names, names[1:], strict=False):
+        upto = min(stats.last_step(ctx.rows(a)), stats.last_step(ctx.rows(b)))
+        va = stats.per_seed(ctx.rows(a), key, upto, last)
+        vb = stats.per_seed(ctx.rows(b), key, upto, last)
+        sign, diff, se = stats.compare(va, vb)
+        signs.append(sign)
+        lines.append(f"| {_label(a)} vs {_label(b)} | {upto:,.0f} | {stats.fmt(va)} | "
+                     f"{stats.fmt(vb)} | {diff:+.2f} ± {se:.2f} | {sign} |")
+    head = ["| pair | up to step | first | second | difference ± s.e. | result |",
+            "|---|---|---|---|---|---|"]
+    return signs, head + lines
+
+
+def _finals(ctx: Context, names: tuple[str, ...], keys: tuple[str, ...]) -> list[str]:
+    """A table: each run's last 3 evaluation points, per metric, mean ± std over seeds."""
+    lines = ["| run | steps | " + " | ".join(keys) + " |", "|---" * (len(keys) + 2) + "|"]
+    for n in names:
+        rows = ctx.rows(n)
+        vals = [stats.fmt(stats.per_seed(rows, k, last=3)) for k in keys]
+        lines.append(f"| {_label(n)} | {stats.last_step(rows):,.0f} | " + " | ".join(vals) + " |")
+    return lines
+
+
+def _section(claim: str, title: str, paper: str, lines: list[str], verdict: str, why: str,
+             figures: list[str], numbers: dict | None = None) -> Section:
+    return Section(claim, title, paper, list(claim_runs(claim)), lines, verdict, why, figures,
+                   numbers or {})
+
+
+def meetup(ctx: Context) -> Section:
+    names = claim_runs("meetup")
+    panels = (("eval_return", "greedy return"), ("eval_meetings", "meetings per episode"),
+              ("eval_length", "episode length"), ("eval_stoch_return", "stochastic return"))
+    fig = _curves(ctx, names, panels, "meetup.png", "Meetup", baseline=names[0])
+    signs, pairs = _pairs(ctx, names, "eval_return")
+    lines = _finals(ctx, names, ("eval_return", "eval_meetings", "eval_length",
+                                 "eval_stoch_return")) + [
+        "", f"Random policy: {ctx.random(names[0]):.2f}.", "",
+        "Greedy return averaged over the evaluation points up to the last step both runs of a "
+        "pair reached (over training):", ""] + pairs
+    verdict = stats.ordered_verdict(signs)
+    return _section("meetup", "Meetup: ja > attention > MADDPG > ippo (5.1, Figure 3)",
+                    "ja learns fastest, then attention without the bonus, then MADDPG, then "
+                    "independent PPO.", lines, verdict,
+                    f"pairwise results in order: {' '.join(signs)} (> holds, ~ not told apart, "
+                    "< reversed)", [fig])
+
+
+def staghunt(ctx: Context) -> Section:
+    names = claim_runs("staghunt")
+    panels = (("eval_stags_hunted", "stags hunted per episode"),
+              ("eval_return", "greedy return"), ("eval_stoch_stags_hunted", "stags (stochastic)"))
+    fig = _curves(ctx, names, panels, "staghunt.png", "StagHunt", baseline=names[0])
+    ja = stats.per_seed(ctx.rows(names[0]), "eval_stags_hunted", last=3)
+    signs, lines = [], _finals(ctx, names, ("eval_stags_hunted", "eval_return",
+                                            "eval_stoch_stags_hunted")) + [""]
+    for other in names[1:]:
+        sign, diff, se = stats.compare(
+            ja, stats.per_seed(ctx.rows(other), "eval_stags_hunted", last=3))
+        signs.append(sign)
+        lines.append(f"- ja vs {_label(other)}: stags {diff:+.2f} ± {se:.2f} ({sign})")
+    verdict = stats.ordered_verdict(signs)
+    if verdict == stats.INCONCLUSIVE and np.mean(ja) < 0.1:
+        why = "no method hunts the stag at this budget"
+    else:
+        why = f"ja against each other method (last 3 evaluations): {' '.join(signs)}"
+    return _section("staghunt", "StagHunt: only ja learns to hunt the stag (5.1)",
+                    "only agents with the joint-attention bonus learn to hunt the stag "
+                    "together.", lines, verdict, why, [fig])
+
+
+def colorgather(ctx: Context) -> Section:
+    names = claim_runs("colorgather")
+    panels = (("eval_return", "greedy return"), ("eval_coins_collected", "coins collected"))
+    fig = _curves(ctx, names, panels, "colorgather.png", "ColorGather", baseline=names[0])
+    ja, att = (stats.per_seed(ctx.rows(n), "eval_return", last=3) for n in names)
+    sign, diff, se = stats.compare(ja, att)
+    rnd = ctx.random(names[0])
+    learned = min(np.mean(ja), np.mean(att)) > rnd
+    lines = _finals(ctx, names, ("eval_return", "eval_coins_collected")) + [
+        "", f"Random policy: {rnd:.2f}. ja minus attention: {diff:+.2f} ± {se:.2f} ({sign})."]
+    if sign != stats.SAME:
+        verdict, why = stats.NOT_REPRODUCED, "ja and attention differ beyond seed noise"
+    elif not learned:
+        verdict, why = stats.INCONCLUSIVE, "not told apart, but not above the random policy"
+    else:
+        verdict, why = stats.REPRODUCED, "not told apart, both above the random policy"
+    return _section("colorgather", "ColorGather: ja about equal to attention (5.1)",
+                    "the bonus neither helps nor hurts much in ColorGather.", lines, verdict,
+                    why, [fig])
+
+
+def attention(ctx: Context) -> Section:
+    from jaxja.study.pictures import attention_pictures
+
+    names = claim_runs("attention")
+    episodes = ctx.budget.attention_episodes
+    got = {n: measures.cached(ctx.out / "evals" / f"mutual-{n}.json",
+                              lambda n=n: measures.mutual_attention(run_dir(ctx.out, n),
+                                                                    episodes))
+           for n in names}
+    ja, att = (got[n] for n in names)
+    s_top, d_top, e_top = stats.compare(np.array(ja["shared_top_cell"]),
+                                        np.array(att["shared_top_cell"]))
+    s_jsd, d_jsd, e_jsd = stats.compare(np.array(att["jsd"]), np.array(ja["jsd"]))
+    lines = ["| run | steps where all agents' top cell is the same | mean pairwise JSD |",
+             "|---|---|---|"] + [
+        f"| {_label(n)} | {stats.fmt(np.array(got[n]['shared_top_cell']))} | "
+        f"{stats.fmt(np.array(got[n]['jsd']), 3)} |" for n in names] + [
+        "", f"Over {episodes} greedy episodes per seed. ja minus attention, shared top cell: "
+        f"{d_top:+.3f} ± {e_top:.3f} ({s_top}); attention minus ja, JSD: {d_jsd:+.3f} ± "
+        f"{e_jsd:.3f} ({s_jsd})."]
+    figures = attention_pictures(ctx.out, names, ctx.figure)
+    return _section("attention", "Attention maps: ja agents attend to the same cells "
+                    "(Figure 4)", "agents trained with the bonus attend to the same elements "
+                    "more than agents with attention alone.", lines,
+                    stats.ordered_verdict([s_top, s_jsd]),
+                    f"shared top cell {s_top}, lower divergence {s_jsd}", figures,
+                    {"mutual": got})
+
+
+def generalisation(ctx: Context) -> Section:
+    episodes = ctx.budget.generalisation_episodes
+    lines, signs, numbers = [], [], {}
+    for claim, env in BASE_ENVS.items():
+        names = tuple(n for n in claim_runs("generalisation") if n.startswith(claim + "-"))
+        table = {n: {v: measures.cached(
+            ctx.out / "evals" / f"{n}@{v}.json",
+            lambda n=n, v=v: measures.generalisation(run_dir(ctx.out, n), v, episodes))
+            for v in measures.variants(env)[:ctx.budget.variants]} for n in names}
+        numbers[env] = table
+        lines += _variant_table(env, table) + [""]
+        ja = _mean_over_variants(table[names[0]])
+        for other in names[1:]:
+            theirs = _mean_over_variants(table[other])
+            if ja is not None and theirs is not None:
+                sign, diff, se = stats.compare(ja, theirs)
+                signs.append(sign)
+                lines.append(f"- {env}, ja vs {_label(other)} over the variants: "
+                             f"{diff:+.2f} ± {se:.2f} ({sign})")
+        lines.append("")
+    return _section("generalisation", "Generalisation: zero-shot on the variants (5.2)",
+                    f"ja agents do better than the others on unseen variants ({episodes} "
+                    "greedy episodes per variant and seed).", lines,
+                    stats.ordered_verdict(signs), f"ja against each method and env: "
+                    f"{' '.join(signs)}", [], numbers)
+
+
+def _variant_table(env: str, table: dict[str, dict[str, dict]]) -> list[str]:
+    variants = list(next(iter(table.values())))
+    lines = [f"**{env}**", "", "| method | " + " | ".join(variants) + " |",
+             "|---" * (len(variants) + 1) + "|"]
+    for name, row in table.items():
+        cells = [stats.fmt(np.array(r["eval_return"])) if "error" not in r else "n/a"
+                 for r in row.values()]
+        lines.append(f"| {_label(name)} | " + " | ".join(cells) + " |")
+    errors = {r["env"]: r["error"] for row in table.values() for r in row.values()
+              if "error" in r}
+    return lines + [f"- n/a on {v}: {e}" for v, e in errors.items()]
+
+
+def _mean_over_variants(row: dict[str, dict]) -> np.ndarray | None:
+    values = [np.array(r["eval_return"]) for r in row.values() if "error" not in r]
+    return np.mean(values, axis=0) if values else None
+
+
+def experts(ctx: Context) -> Section:
+    expert, *novices = claim_runs("experts")
+    for rows in (ctx.rows(n) for n in novices):
+        for r in rows:  # the novices are agents 1 and 2 (the expert fills position 0)
+            r["novice_return"] = (r["eval_return_agent1"] + r["eval_return_agent2"]) / 2
+    panels = (("novice_return", "novices' greedy return (per agent)"),
+              ("eval_stoch_return", "all agents, stochastic"))
+    fig = _curves(ctx, tuple(novices), panels, "experts.png", "TaskList-Experts")
+    signs, pairs = _pairs(ctx, tuple(novices), "novice_return")
+    skill = stats.per_seed(ctx.rows(expert), "eval_return", last=3)
+    lines = [f"The expert (TaskList alone, attention, 1 seed) ends at greedy return "
+             f"{stats.fmt(skill)} (1 is the goal reached after all tasks, "
+             f"{ctx.budget.steps['expert']:,} steps).", ""] + _finals(
+        ctx, tuple(novices), ("novice_return", "eval_tasks_completed")) + [
+        "", "Novices' return averaged over training:", ""] + pairs
+    verdict = stats.ordered_verdict(signs)
+    why = f"ja beside the expert, attention beside it, ja alone: {' '.join(signs)}"
+    if np.mean(skill) < 0.5:
+        verdict, why = stats.INCONCLUSIVE, f"the expert did not learn the task ({why})"
+    return _section("experts", "Social learning with an expert: TaskList (5.3)",
+                    "novices beside a frozen expert learn faster with the bonus than without "
+                    "it, and both faster than alone.", lines, verdict, why, [fig])
+
+
+def divergences(ctx: Context) -> Section:
+    names = claim_runs("divergences")
+    upto = min(stats.last_step(ctx.rows(n)) for n in names)
+    rows = {("jsd" if n == "meetup-ja" else n.rsplit("-", 1)[1]): [
+        r for r in ctx.rows(n) if r["env_steps"] <= upto] for n in names}
+    plot_runs(rows, ctx.figure("divergences.png"), "Meetup: the bonus's divergence",
+              panels=(("eval_return", "greedy return"), ("eval_meetings", "meetings")),
+              baselines={"eval_return": ctx.random(names[0])}, dpi=80)
+    values = {k: stats.per_seed(v, "eval_return") for k, v in rows.items()}
+    signs, lines = [], [f"Greedy return averaged over training up to step {upto:,.0f}:", ""]
+    for k, v in values.items():
+        lines.append(f"- {k}: {stats.fmt(v)}")
+    for other in ("kl", "clipped_jsd"):
+        sign, diff, se = stats.compare(values["jsd"], values[other])
+        signs.append(sign)
+        lines.append(f"- jsd minus {other}: {diff:+.2f} ± {se:.2f} ({sign})")
+    learned = np.mean(values["jsd"]) > ctx.random(names[0])
+    if any(s != stats.SAME for s in signs):
+        verdict, why = stats.NOT_REPRODUCED, "a divergence differs beyond seed noise"
+    else:
+        verdict = stats.REPRODUCED if learned else stats.INCONCLUSIVE
+        why = "no divergence told apart" + ("" if learned else ", none above random")
+    return _section("divergences", "Divergences: KL, JSD and clipped JSD (appendix)",
+                    "no significant difference between the three divergences in Meetup.",
+                    lines, verdict, why, ["figures/divergences.png"])
+
+
+def cost(ctx: Context) -> Section:
+    got = {m: measures.cached(
+        ctx.out / "evals" / f"cost-{m}.json",
+        lambda m=m: measures.update_cost(ctx.specs[f"meetup-{m}"].config,
+                                         ctx.budget.cost_repeats)) for m in ("attention", "ja")}
+    flops = got["ja"]["flops"] / got["attention"]["flops"]
+    time = got["ja"]["seconds"] / got["attention"]["seconds"]
+    lines = ["| method | GFLOP per update (XLA) | seconds per update | agent-steps/s |",
+             "|---|---|---|---|"] + [
+        f"| {m} | {g['flops'] / 1e9:.2f} | {g['seconds']:.3f} | {g['agent_steps_per_s']:,.0f} |"
+        for m, g in got.items()] + [
+        "", f"ja / attention: {flops:.3f} in FLOPs, {time:.3f} in time (median of "
+        f"{ctx.budget.cost_repeats} updates of one seed, measured one method after the other "
+        "in the study's process after its training; other load on the machine is not "
+        "controlled)."]
+    ok = abs(flops - 1) < 0.02 and abs(time - 1) < 0.10
+    return _section("cost", "Cost: the bonus adds no network pass (4.2)",
+                    "the joint-attention bonus reuses the attention maps of the forward pass.",
+                    lines, stats.REPRODUCED if ok else stats.NOT_REPRODUCED,
+                    f"FLOPs ratio {flops:.3f} (within 2%: {abs(flops - 1) < 0.02}), time ratio "
+                    f"{time:.3f} (within 10%: {abs(time - 1) < 0.10})", [], got)
+
+
+ANALYSES = {"meetup": meetup, "staghunt": staghunt, "colorgather": colorgather,
+            "attention": attention, "generalisation": generalisation, "experts": experts,
+            "divergences": divergences, "cost": cost}

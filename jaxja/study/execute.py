@@ -1,0 +1,65 @@
+"""Training a study's runs: each once, finished ones skipped, interrupted ones resumed, with
+one progress bar over the whole study."""
+
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+from collections.abc import Callable, Iterable
+
+from jaxja import rundir
+from jaxja.checkpoints import Checkpoints
+from jaxja.study.matrix import RunSpec
+
+
+def run_dir(out: pathlib.Path, name: str) -> pathlib.Path:
+    return out / "runs" / name
+
+
+def chunks_done(path: pathlib.Path) -> int:
+    """Chunks a run directory holds (0 when it has none)."""
+    if not (path / "checkpoints").is_dir():
+        return 0
+    return Checkpoints(path).latest() or 0
+
+
+def check_same_run(spec: RunSpec, path: pathlib.Path) -> None:
+    """A run already in the study directory must be the one the study plans."""
+    config, seeds, _ = rundir.read_config(path)
+    if config != spec.config or seeds != spec.seeds:
+        diff = [f.name for f in dataclasses.fields(config)
+                if getattr(config, f.name) != getattr(spec.config, f.name)]
+        if seeds != spec.seeds:
+            diff.append(f"seeds ({seeds} there, {spec.seeds} planned)")
+        raise ValueError(f"{path} was trained with other settings than this study plans "
+                         f"(they differ in {diff}); use another --out, or the same --budget "
+                         "and --seeds as before")
+
+
+def steps_left(spec: RunSpec, out: pathlib.Path) -> int:
+    """Env steps per seed still to train (summed over seeds: the study's progress unit)."""
+    path = run_dir(out, spec.name)
+    done = chunks_done(path) if (path / "config.json").exists() else 0
+    return (spec.config.num_chunks - done) * spec.config.steps_per_chunk * spec.seeds
+
+
+def train_runs(specs: Iterable[RunSpec], out: pathlib.Path, progress: bool = True,
+               on_steps: Callable[[int], None] = lambda n: None) -> list[str]:
+    """Train every spec not finished yet, in order; returns the names trained now."""
+    from jaxja.runner import Run
+
+    trained = []
+    for spec in specs:
+        path = run_dir(out, spec.name)
+        exists = (path / "config.json").exists()
+        if exists:
+            check_same_run(spec, path)
+            if chunks_done(path) >= spec.config.num_chunks:
+                continue
+        path.parent.mkdir(parents=True, exist_ok=True)
+        run = Run(None if exists else spec.config, path, num_seeds=spec.seeds,
+                  resume=exists, overwrite=not exists and path.exists(), progress=progress)
+        run.train(handle_signals=True,
+                  on_chunk=lambda steps, n=spec.seeds: on_steps(steps * n))
+        trained.append(spec.name)
+    return trained

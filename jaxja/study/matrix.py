@@ -1,0 +1,131 @@
+"""The paper's experiment matrix: which runs each claim needs, at each budget.
+
+A claim names runs (`RunSpec`); runs are shared between claims (the Meetup ja run serves the
+Meetup comparison, the attention maps, generalisation and the divergences), so a study trains
+each one once, under DIR/runs/NAME.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+from typing import Any
+
+from jaxja.config import TrainConfig, preset
+
+# In report order. Each claim's section of REPORT.md says what it asserts.
+CLAIMS = ("meetup", "staghunt", "colorgather", "attention", "generalisation", "experts",
+          "divergences", "cost")
+BASE_ENVS = {"meetup": "Meetup", "staghunt": "StagHunt", "colorgather": "ColorGather"}
+METHOD_ORDER = ("ja", "attention", "maddpg", "ippo")
+
+
+@dataclasses.dataclass(frozen=True)
+class Budget:
+    """How much each kind of run trains (env steps per seed) at one budget."""
+
+    name: str
+    preset: str
+    seeds: int
+    steps: dict[str, int]  # meetup, maddpg_meetup, staghunt, maddpg_staghunt, colorgather,
+    #                        divergences, expert, novices
+    eval_every: dict[str, int]  # meetup, other
+    generalisation_episodes: int
+    attention_episodes: int
+    sizes: dict[str, int]  # grid sizes per base env where the preset's do not fit
+    variants: int | None = None  # variants evaluated per env (None: all; smoke: 1)
+    cost_repeats: int
+
+
+BUDGETS = {
+    "smoke": Budget("smoke", "tiny", seeds=2, steps=dict(
+        meetup=256, maddpg_meetup=256, staghunt=256, maddpg_staghunt=256, colorgather=256,
+        divergences=256, expert=256, novices=256), eval_every=dict(meetup=128, other=128),
+        generalisation_episodes=2, attention_episodes=2, cost_repeats=2,
+        sizes=dict(ColorGather=6, TaskList=6), variants=1),
+    "cpu": Budget("cpu", "small", seeds=2, steps=dict(
+        meetup=491_520, maddpg_meetup=204_800, staghunt=102_400, maddpg_staghunt=51_200,
+        colorgather=102_400, divergences=163_840, expert=409_600, novices=102_400),
+        eval_every=dict(meetup=40_960, other=20_480), generalisation_episodes=30,
+        attention_episodes=16, cost_repeats=5, sizes=dict(TaskList=8)),
+    "paper": Budget("paper", "paper", seeds=5, steps=dict(
+        meetup=25_000_000, maddpg_meetup=25_000_000, staghunt=25_000_000,
+        maddpg_staghunt=25_000_000, colorgather=25_000_000, divergences=25_000_000,
+        expert=25_000_000, novices=25_000_000), eval_every=dict(meetup=500_000, other=500_000),
+        generalisation_episodes=30, attention_episodes=30, cost_repeats=10, sizes={}),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class RunSpec:
+    name: str  # the directory under DIR/runs
+    config: TrainConfig
+    seeds: int
+    needs: str | None = None  # a run that must finish first (the experts' run)
+
+
+def _config(budget: Budget, env: str, method: str, steps: str,
+            env_overrides: dict[str, Any] | None = None, **extra: Any) -> TrainConfig:
+    """The preset's config, the budget's steps and grid size, then `env_overrides`."""
+    every = budget.eval_every["meetup" if env == "Meetup" else "other"]
+    cfg = preset(budget.preset, env=env, method=method, total_steps=budget.steps[steps],
+                 eval_every=every, **extra)
+    size = budget.sizes.get(env.split("-")[0])
+    overrides = dict(cfg.env_overrides) | ({"size": size} if size else {}) | (
+        env_overrides or {})
+    return cfg.replace(env_overrides=overrides)
+
+
+def run_specs(budget: Budget, out: pathlib.Path, seeds: int) -> dict[str, RunSpec]:
+    """Every run of the study, by name."""
+    specs: dict[str, RunSpec] = {}
+
+    def add(name: str, cfg: TrainConfig, n: int = seeds, needs: str | None = None) -> None:
+        specs[name] = RunSpec(name, cfg, n, needs)
+
+    for claim, env in BASE_ENVS.items():
+        methods = METHOD_ORDER if claim != "colorgather" else ("ja", "attention")
+        for method in methods:
+            steps = f"maddpg_{claim}" if method == "maddpg" else claim
+            add(f"{claim}-{method}", _config(budget, env, method, steps))
+    for divergence in ("kl", "clipped_jsd"):
+        add(f"meetup-ja-{divergence}", _config(budget, "Meetup", "ja", "divergences",
+                                               divergence=divergence))
+    add("tasklist-expert", _config(budget, "TaskList", "attention", "expert",
+                                   env_overrides={"num_agents": 1}), n=1)
+    expert_dir = str((out / "runs" / "tasklist-expert").resolve())
+    for name, method, experts in (("tasklist-novices-ja", "ja", expert_dir),
+                                  ("tasklist-novices-attention", "attention", expert_dir),
+                                  ("tasklist-alone-ja", "ja", "")):
+        cfg = _config(budget, "TaskList-Experts", method, "novices", experts=experts,
+                      expert_agents=(0,) if experts else ())
+        add(name, cfg, needs="tasklist-expert" if experts else None)
+    return specs
+
+
+def claim_runs(claim: str) -> tuple[str, ...]:
+    """The runs a claim reads."""
+    if claim in BASE_ENVS:
+        methods = METHOD_ORDER if claim != "colorgather" else ("ja", "attention")
+        return tuple(f"{claim}-{m}" for m in methods)
+    return {
+        "attention": ("meetup-ja", "meetup-attention"),
+        "generalisation": tuple(f"{c}-{m}" for c in BASE_ENVS for m in METHOD_ORDER
+                                if c != "colorgather" or m in ("ja", "attention")),
+        "experts": ("tasklist-expert", "tasklist-novices-ja", "tasklist-novices-attention",
+                    "tasklist-alone-ja"),
+        "divergences": ("meetup-ja", "meetup-ja-kl", "meetup-ja-clipped_jsd"),
+        "cost": (),
+    }[claim]
+
+
+def parse_claims(text: str | None) -> tuple[str, ...]:
+    """'meetup,cost' -> ('meetup', 'cost'); None -> every claim. Unknown names raise."""
+    if not text:
+        return CLAIMS
+    names = tuple(t.strip() for t in text.split(",") if t.strip())
+    unknown = [n for n in names if n not in CLAIMS]
+    if unknown or not names:
+        raise ValueError(f"--only {text!r}: unknown claim(s) {unknown}; allowed: "
+                         f"{', '.join(CLAIMS)}")
+    return tuple(c for c in CLAIMS if c in names)

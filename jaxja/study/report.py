@@ -1,0 +1,98 @@
+"""DIR/REPORT.md and DIR/results.json from the claims' sections."""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import json
+import os
+import pathlib
+import platform
+from typing import Any
+
+import jax
+
+from jaxja.study.claims import Section
+from jaxja.study.matrix import CLAIMS, Budget, RunSpec
+from jaxja.study.stats import mean_std, per_seed
+
+
+def run_table(specs: dict[str, RunSpec], preset: str) -> list[str]:
+    """What was run: one row per run."""
+    lines = ["| run | env | method | seeds | env steps per seed | preset | settings |",
+             "|---|---|---|---|---|---|---|"]
+    for spec in specs.values():
+        c = spec.config
+        env = ", ".join(f"{k}={v}" for k, v in c.env_overrides)
+        extra = [f"divergence={c.divergence}"] if c.method == "ja" else []
+        if c.experts:
+            extra.append(f"experts at {list(c.expert_positions(3))} from "
+                         f"{pathlib.Path(c.experts).name}")
+        lines.append(f"| {spec.name} | {c.env} ({env}) | {c.method} | {spec.seeds} | "
+                     f"{c.num_chunks * c.steps_per_chunk:,} | {preset} | {'; '.join(extra)} |")
+    return lines
+
+
+def write_report(out: pathlib.Path, budget: Budget, specs: dict[str, RunSpec],
+                 sections: dict[str, Section], missing: dict[str, str],
+                 seconds: float) -> pathlib.Path:
+    """REPORT.md (every claim: its section, or why it is missing) and results.json."""
+    lines = [f"# jaxja reproduce: the paper's claims at the `{budget.name}` budget", "",
+             _machine(seconds, budget), "", "## Verdicts", "", "| claim | verdict | why |",
+             "|---|---|---|"]
+    for claim in CLAIMS:
+        if claim in sections:
+            s = sections[claim]
+            lines.append(f"| [{s.title}](#{claim}) | **{s.verdict}** | {s.why} |")
+        elif claim in missing:
+            lines.append(f"| {claim} | not measured | {missing[claim]} |")
+    for claim, s in sections.items():
+        lines += ["", f'<a id="{claim}"></a>', f"## {s.title}", "", f"The paper: {s.paper}",
+                  "", f"**Verdict: {s.verdict}** ({s.why}).", "",
+                  f"Runs: {', '.join(f'`{r}`' for r in s.runs) or 'none'}.", ""]
+        lines += [f"![{s.claim}]({f})" for f in s.figures] + [""] + s.lines
+    lines += ["", "## What was run", "", f"Preset `{budget.preset}` for every run (its settings "
+              "are in each run's config.json); greedy evaluation as in the paper.", ""]
+    lines += run_table(specs, budget.preset)
+    path = out / "REPORT.md"
+    path.write_text("\n".join(lines) + "\n")
+    results = {"budget": dataclasses.asdict(budget), "seconds": seconds,
+               "claims": {c: _jsonable(dataclasses.asdict(s)) for c, s in sections.items()},
+               "missing": missing, "runs": {n: _run_summary(out, s) for n, s in specs.items()}}
+    (out / "results.json").write_text(json.dumps(results, indent=1))
+    return path
+
+
+def _machine(seconds: float, budget: Budget) -> str:
+    return (f"Written {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC by `jaxja "
+            f"reproduce --budget {budget.name}` on {platform.machine()} with "
+            f"{os.cpu_count()} CPU cores ({jax.devices()[0].platform}), jax {jax.__version__}; "
+            f"training and measuring took {seconds / 60:.0f} minutes in this invocation. "
+            "Numbers are mean ± standard deviation over seeds; a comparison holds (>) when "
+            "the difference of the means is more than twice its standard error, and is not "
+            "told apart (~) otherwise: with few seeds, a weak test." + (
+                " The smoke budget checks the pipeline in minutes: its runs learn nothing and "
+                "its verdicts mean nothing." if budget.name == "smoke" else ""))
+
+
+def _run_summary(out: pathlib.Path, spec: RunSpec) -> dict[str, Any]:
+    from jaxja.plots import read_metrics
+    from jaxja.study.execute import run_dir
+
+    metrics = run_dir(out, spec.name) / "metrics.csv"
+    summary: dict[str, Any] = {"config": spec.config.to_dict(), "seeds": spec.seeds}
+    if metrics.exists():
+        rows = read_metrics(metrics)
+        summary["final_eval_return"] = mean_std(per_seed(rows, "eval_return", last=3))
+        summary["env_steps"] = max(r["env_steps"] for r in rows)
+    return summary
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_jsonable(v) for v in x]
+    if hasattr(x, "tolist"):
+        return x.tolist()
+    return x

@@ -1,0 +1,173 @@
+"""`jaxja reproduce`: the smoke budget end to end (every claim gets a section with a verdict,
+figures and numbers; a second invocation trains nothing), and the pieces its verdicts rest on."""
+
+import json
+import pathlib
+
+import numpy as np
+import pytest
+
+from jaxja.attention_figure import mutual_cells, pick_steps
+from jaxja.cli import main
+from jaxja.study import CLAIMS, measures, reproduce, stats
+from jaxja.study.execute import run_dir, train_runs
+from jaxja.study.matrix import BUDGETS, claim_runs, parse_claims, run_specs
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    out = tmp_path_factory.mktemp("study") / "smoke"
+    assert main(["reproduce", "--budget", "smoke", "--out", str(out), "--no-progress"]) == 0
+    return out
+
+
+def test_every_claim_has_a_section_with_a_verdict(smoke):
+    report = (smoke / "REPORT.md").read_text()
+    results = json.loads((smoke / "results.json").read_text())
+    assert set(results["claims"]) == set(CLAIMS)
+    for claim, section in results["claims"].items():
+        assert section["verdict"] in (stats.REPRODUCED, stats.NOT_REPRODUCED,
+                                      stats.INCONCLUSIVE), claim
+        assert f'<a id="{claim}"></a>' in report
+        for figure in section["figures"]:
+            assert (smoke / figure).stat().st_size > 1000, figure
+    assert "## What was run" in report
+    for name in run_specs(BUDGETS["smoke"], smoke, 2):
+        assert f"| {name} |" in report
+
+
+def test_the_numbers_come_from_the_runs(smoke):
+    """The Meetup table's ja row is the mean and std over seeds of its last 3 evaluations."""
+    results = json.loads((smoke / "results.json").read_text())
+    rows = list(csv_rows(run_dir(smoke, "meetup-ja") / "metrics.csv"))
+    by_seed = {}
+    for r in rows:
+        by_seed.setdefault(r["seed"], []).append(float(r["eval_return"]))
+    finals = np.array([np.mean(v[-3:]) for v in by_seed.values()])
+    got = results["runs"]["meetup-ja"]["final_eval_return"]
+    assert got["mean"] == pytest.approx(finals.mean(), abs=1e-6)
+    assert got["std"] == pytest.approx(finals.std(), abs=1e-6)
+    assert f"| ja | 256 | {stats.fmt(finals)} |" in (smoke / "REPORT.md").read_text()
+
+
+def csv_rows(path: pathlib.Path):
+    import csv
+
+    with open(path, newline="") as f:
+        yield from csv.DictReader(f)
+
+
+def test_generalisation_covers_the_variants(smoke):
+    """Smoke evaluates the first variant of each env (the other budgets: all of them)."""
+    results = json.loads((smoke / "results.json").read_text())
+    numbers = results["claims"]["generalisation"]["numbers"]
+    assert set(numbers["StagHunt"]["staghunt-ja"]) == {"StagHunt-Moving"}
+    assert BUDGETS["cpu"].variants is None
+    assert set(measures.variants("StagHunt")) == {
+        "StagHunt-Moving", "StagHunt-NoStag", "StagHunt-AllStags", "StagHunt-Cluttered"}
+    for env in numbers.values():
+        for per_variant in env.values():
+            for r in per_variant.values():
+                assert "error" in r or len(r["eval_return"]) == 2
+
+
+def test_the_experts_claim_keeps_the_expert_frozen(smoke):
+    """The novices' run holds the expert run's agent 0 unchanged."""
+    import jax
+
+    from jaxja.evaluate_run import load_run
+
+    expert_run, expert_state = load_run(run_dir(smoke, "tasklist-expert"))
+    run, state = load_run(run_dir(smoke, "tasklist-novices-ja"))
+    expert = jax.tree.map(lambda x: np.asarray(x[0, 0]), expert_state.params)
+    for s in range(2):
+        got = jax.tree.map(lambda x, s=s: np.asarray(x[s, 0]), state.params)
+        jax.tree.map(np.testing.assert_array_equal, got, expert)
+
+
+def test_resume_trains_nothing_and_keeps_the_report(smoke):
+    specs = run_specs(BUDGETS["smoke"], smoke, 2)
+    assert train_runs(specs.values(), smoke, progress=False) == []
+    before = json.loads((smoke / "results.json").read_text())["claims"]["meetup"]
+    reproduce("smoke", smoke, only="meetup", resume=True, progress=False)
+    after = json.loads((smoke / "results.json").read_text())
+    assert after["claims"]["meetup"]["lines"] == before["lines"]
+    assert set(after["claims"]) == set(CLAIMS)  # the other claims are read back from the runs
+
+
+def test_a_started_study_needs_resume_and_the_same_settings(smoke, capsys):
+    assert main(["reproduce", "--budget", "smoke", "--out", str(smoke), "--no-progress"]) == 2
+    assert "--resume" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="other settings"):
+        reproduce("smoke", smoke, seeds=3, resume=True, progress=False)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--budget", "huge"], "allowed smoke, cpu, paper"),
+    (["--only", "meetup,stag"], "unknown claim"),
+    (["--seeds", "1"], "at least 2 seeds"),
+])
+def test_bad_arguments_are_named_before_anything_runs(tmp_path, capsys, args, message):
+    out = tmp_path / "study"
+    assert main(["reproduce", "--out", str(out), "--no-progress", *args]) == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_claims_parse_in_report_order():
+    assert parse_claims("cost,meetup") == ("meetup", "cost")
+    assert parse_claims(None) == CLAIMS
+
+
+def test_every_claim_run_is_planned_and_experts_come_first():
+    specs = run_specs(BUDGETS["cpu"], pathlib.Path("/study"), 2)
+    for claim in CLAIMS:
+        assert set(claim_runs(claim)) <= set(specs)
+    novices = specs["tasklist-novices-ja"]
+    assert novices.needs == "tasklist-expert"
+    assert novices.config.experts == "/study/runs/tasklist-expert"
+    assert novices.config.expert_positions(3) == (0,)
+    assert specs["tasklist-alone-ja"].config.experts == ""
+    assert dict(specs["meetup-ja"].config.env_overrides)["size"] == 8
+    assert specs["meetup-ja-kl"].config.divergence == "kl"
+
+
+class TestStats:
+    def test_compare_against_a_hand_computed_standard_error(self):
+        a, b = np.array([1.0, 1.2, 1.1]), np.array([0.0, 0.1, 0.2])
+        sign, diff, se = stats.compare(a, b)
+        assert diff == pytest.approx(1.0)
+        assert se == pytest.approx(np.sqrt(0.01 / 3 + 0.01 / 3))
+        assert sign == stats.ABOVE
+        assert stats.compare(b, a)[0] == stats.BELOW
+        assert stats.compare(np.array([1.0, 3.0]), np.array([2.0, 2.5]))[0] == stats.SAME
+
+    def test_one_seed_tells_nothing_apart(self):
+        assert stats.compare(np.array([5.0]), np.array([0.0]))[0] == stats.SAME
+
+    def test_ordered_verdict(self):
+        assert stats.ordered_verdict([">", ">"]) == stats.REPRODUCED
+        assert stats.ordered_verdict([">", "~"]) == stats.INCONCLUSIVE
+        assert stats.ordered_verdict([">", "<"]) == stats.NOT_REPRODUCED
+
+    def test_per_seed_means_over_training_or_the_last_points(self):
+        rows = [{"seed": s, "env_steps": t, "x": float(s * 10 + t)}
+                for s in (0, 1) for t in (3, 1, 2)]
+        np.testing.assert_allclose(stats.per_seed(rows, "x"), [2.0, 12.0])
+        np.testing.assert_allclose(stats.per_seed(rows, "x", last=1), [3.0, 13.0])
+        np.testing.assert_allclose(stats.per_seed(rows, "x", upto=2), [1.5, 11.5])
+
+
+def test_mutual_cells_are_in_every_agents_top_three():
+    maps = np.zeros((2, 3, 3))
+    maps[0].flat[[0, 1, 2]] = [0.5, 0.3, 0.2]
+    maps[1].flat[[2, 5, 8]] = [0.6, 0.3, 0.1]
+    want = np.zeros((3, 3), bool)
+    want.flat[2] = True
+    np.testing.assert_array_equal(mutual_cells(maps), want)
+
+
+def test_pick_steps_stay_in_the_live_part_of_the_episode():
+    alive = np.array([True] * 5 + [False] * 5)
+    assert pick_steps(alive).tolist() == [0, 1, 3, 4]
+    assert pick_steps(np.ones(250, bool)).tolist() == [0, 13, 26, 39]
