@@ -33,8 +33,8 @@ class Budget:
     generalisation_episodes: int
     attention_episodes: int
     sizes: dict[str, int]  # grid sizes per base env where the preset's do not fit
-    variants: int | None = None  # variants evaluated per env (None: all; smoke: 1)
     cost_repeats: int
+    variants: int | None = None  # variants evaluated per env (None: all; smoke: 1)
 
 
 BUDGETS = {
