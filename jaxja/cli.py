@@ -50,6 +50,8 @@ def _parser() -> argparse.ArgumentParser:
                    "paper: the paper's sizes)")
     t.add_argument("--seeds", type=int, default=1, help="seeds run as one vmapped program")
     t.add_argument("--seed", type=int, default=0, help="first seed")
+    t.add_argument("--devices", type=int, default=None, help="local devices the seed axis is "
+                   "split over (default: all that the seeds divide evenly over)")
     t.add_argument("--out", required=True, help="run directory")
     t.add_argument("--resume", action="store_true", help="continue the run in --out")
     t.add_argument("--overwrite", action="store_true", help="replace an existing --out")
@@ -90,6 +92,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="seeds per run (default: the budget's, 2 for smoke and cpu, 5 paper)")
     r.add_argument("--resume", action="store_true",
                    help="continue the study in --out: finished runs are skipped")
+    r.add_argument("--report-only", action="store_true", help="train nothing: write the "
+                   "report of the runs finished in --out (partial claims marked so)")
     r.add_argument("--no-progress", action="store_true")
 
     pl = sub.add_parser("plot", help="compare runs on one figure (mean and std over seeds)")
@@ -122,7 +126,7 @@ def _train(args: argparse.Namespace) -> None:
     run = Run(config, args.out,
               num_seeds=args.seeds, seed=args.seed, resume=args.resume,
               overwrite=args.overwrite, progress=not args.no_progress,
-              tensorboard=args.tensorboard)
+              tensorboard=args.tensorboard, devices=args.devices)
     state = run.train(handle_signals=True)
     print(f"wrote {run.out / 'metrics.csv'} and {run.out / 'curves.png'}")
     if not args.no_attention and run.learner.agents.has_attention:
@@ -170,7 +174,7 @@ def _reproduce(args: argparse.Namespace) -> None:
     from jaxja.study import reproduce
 
     path = reproduce(args.budget, args.out, args.only, args.seeds, args.resume,
-                     progress=not args.no_progress)
+                     progress=not args.no_progress, report_only=args.report_only)
     print(f"wrote {path}")
 
 

@@ -22,6 +22,7 @@ from tqdm.auto import tqdm
 from jaxja import rundir
 from jaxja.checkpoints import Checkpoints
 from jaxja.config import TrainConfig
+from jaxja.devices import seed_devices, seed_sharding
 from jaxja.interrupts import NoSignals, RunInterrupted, StopOnSignal
 from jaxja.learner import make_learner
 from jaxja.plots import plot_runs, read_metrics
@@ -44,20 +45,25 @@ class Run:
     """A training run of `num_seeds` seeds in one compiled program.
 
     With `resume`, the config and seeds are read from the directory (`config` is ignored).
-    `read_only` (evaluation, pictures) reads a run without locking or writing it.
+    `read_only` (evaluation, pictures) reads a run without locking or writing it. `devices`
+    (default: all local devices the seeds divide evenly over) splits the seed axis over a
+    device mesh (`jaxja.devices`).
     """
 
     def __init__(self, config: TrainConfig | None, out: str | pathlib.Path, num_seeds: int = 1,
                  seed: int = 0, resume: bool = False, overwrite: bool = False,
-                 progress: bool = True, read_only: bool = False, tensorboard: bool = False):
+                 progress: bool = True, read_only: bool = False, tensorboard: bool = False,
+                 devices: int | None = None):
         self.out = pathlib.Path(out)
         if num_seeds < 1:
             raise ValueError(f"num_seeds={num_seeds}: must be >= 1")
         if not resume:
             config = config.validate()  # before touching the directory or compiling
+            seed_devices(num_seeds, devices)
         rundir.prepare(self.out, resume, overwrite)
         if resume:
             config, num_seeds, seed = rundir.read_config(self.out)
+        self.num_devices = seed_devices(num_seeds, devices)
         self.release = (lambda: None) if read_only else rundir.acquire(self.out)
         try:
             if not resume:
@@ -75,16 +81,22 @@ class Run:
         except BaseException:
             self.release()
             raise
-        self._init = jax.jit(jax.vmap(self.learner.init))
-        self._chunk = jax.jit(jax.vmap(self.learner.chunk))
+        # Every leaf of the state and the metrics has the seed axis first: split it.
+        self.sharding = seed_sharding(self.num_devices)
+        self._init = jax.jit(jax.vmap(self.learner.init), out_shardings=self.sharding)
+        self._chunk = jax.jit(jax.vmap(self.learner.chunk), in_shardings=self.sharding,
+                              out_shardings=self.sharding)
 
     # ----- state ---------------------------------------------------------------------------
     def initial_state(self, truncate: bool = True) -> tuple[Any, int]:
         """(state, chunks done): fresh, or the latest good checkpoint of a resumed run; with
         `truncate`, metrics.csv rows past it are dropped (they will be recomputed)."""
-        keys = seed_keys(self.seed, self.num_seeds)
+        keys = jax.device_put(seed_keys(self.seed, self.num_seeds), self.sharding)
         restored = self.checkpoints.restore_latest_good(jax.eval_shape(self._init, keys))
-        state, done = restored if restored is not None else (self._init(keys), 0)
+        if restored is not None:
+            state, done = jax.device_put(restored[0], self.sharding), restored[1]
+        else:
+            state, done = self._init(keys), 0
         if truncate:
             rundir.keep_rows_before(self.out / "metrics.csv", done)
         return state, done
@@ -146,7 +158,9 @@ class Run:
             raise self._interrupted(stop, done, busy=True)
         self.compile_seconds = time.perf_counter() - t0
         bar.write(f"compiled one chunk ({self.config.updates_per_chunk} updates + "
-                  f"evaluation) for {self.num_seeds} seed(s) in {self.compile_seconds:.1f} s")
+                  f"evaluation) for {self.num_seeds} seed(s) in {self.compile_seconds:.1f} s"
+                  + (f", seeds split over {self.num_devices} devices"
+                     if self.num_devices > 1 else ""))
         return step
 
     def _interrupted(self, stop: Any, chunks_done: int, busy: bool) -> RunInterrupted:

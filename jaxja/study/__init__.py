@@ -16,7 +16,7 @@ from tqdm.auto import tqdm
 
 from jaxja.interrupts import RunInterrupted
 from jaxja.study.claims import ANALYSES, Context, Section
-from jaxja.study.execute import check_same_run, chunks_done, run_dir, steps_left, train_runs
+from jaxja.study.execute import check_same_run, run_dir, steps_left, train_runs
 from jaxja.study.matrix import BUDGETS, CLAIMS, RunSpec, claim_runs, parse_claims, run_specs
 from jaxja.study.report import write_report
 
@@ -24,9 +24,11 @@ __all__ = ["BUDGETS", "CLAIMS", "reproduce"]
 
 
 def reproduce(budget: str, out: str | pathlib.Path, only: str | None = None,
-              seeds: int | None = None, resume: bool = False,
-              progress: bool = True) -> pathlib.Path:
-    """Train and measure the claims `only` (default: all) at `budget`; returns REPORT.md."""
+              seeds: int | None = None, resume: bool = False, progress: bool = True,
+              report_only: bool = False) -> pathlib.Path:
+    """Train and measure the claims `only` (default: all) at `budget`; returns REPORT.md.
+    `report_only` trains nothing: it writes the report of the runs finished in `out` (a study
+    still training there is only read)."""
     if budget not in BUDGETS:
         raise ValueError(f"--budget {budget!r}: allowed {', '.join(BUDGETS)}")
     plan, claims = BUDGETS[budget], parse_claims(only)
@@ -35,7 +37,12 @@ def reproduce(budget: str, out: str | pathlib.Path, only: str | None = None,
         raise ValueError(f"--seeds {seeds}: a study needs at least 2 seeds (standard "
                          "deviations and comparisons are over seeds)")
     out = pathlib.Path(out)
-    _check_out(out, resume)
+    if report_only:
+        if not (out / "runs").is_dir():
+            raise FileNotFoundError(f"{out} holds no study runs to report on")
+        claims = ()
+    else:
+        _check_out(out, resume)
     specs = run_specs(plan, out, seeds)
     todo = _ordered(specs, claims)
     for spec in todo:  # a study directory of other settings fails before anything trains
@@ -81,11 +88,19 @@ def _ordered(specs: dict[str, RunSpec], claims: tuple[str, ...]) -> list[RunSpec
     return [specs[n] for n in names]
 
 
-def _finished(ctx: Context, claim: str) -> bool:
+# Claims measured on the runs that have finished when some have not: the runs they need.
+_PARTIAL = {"meetup": ("meetup-ja",), "staghunt": ("staghunt-ja",), "divergences": ("meetup-ja",),
+            "generalisation": ()}
+
+
+def _measurable(ctx: Context, claim: str) -> bool:
     if claim == "cost":  # measured once, when asked for: it times updates
         return all((ctx.out / "evals" / f"cost-{m}.json").exists() for m in ("attention", "ja"))
-    return all((run_dir(ctx.out, n) / "config.json").exists() and chunks_done(
-        run_dir(ctx.out, n)) >= ctx.specs[n].config.num_chunks for n in claim_runs(claim))
+    done = ctx.available(claim)
+    if len(done) == len(claim_runs(claim)):
+        return True
+    least = 1 if claim == "generalisation" else 2
+    return claim in _PARTIAL and len(done) >= least and set(_PARTIAL[claim]) <= set(done)
 
 
 def _write(out: pathlib.Path, ctx: Context, sections: dict[str, Section],
@@ -95,7 +110,7 @@ def _write(out: pathlib.Path, ctx: Context, sections: dict[str, Section],
     for claim in CLAIMS:
         if claim in sections:
             continue
-        if _finished(ctx, claim):
+        if _measurable(ctx, claim):
             sections[claim] = ANALYSES[claim](ctx)
         else:
             missing[claim] = "not run yet (`--only " + claim + " --resume`)"

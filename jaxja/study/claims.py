@@ -11,7 +11,7 @@ import numpy as np
 
 from jaxja.plots import plot_runs, read_metrics
 from jaxja.study import measures, stats
-from jaxja.study.execute import run_dir
+from jaxja.study.execute import chunks_done, run_dir
 from jaxja.study.matrix import BASE_ENVS, Budget, RunSpec, claim_runs
 
 
@@ -39,6 +39,15 @@ class Context:
         if name not in self._rows:
             self._rows[name] = read_metrics(run_dir(self.out, name) / "metrics.csv")
         return self._rows[name]
+
+    def finished(self, name: str) -> bool:
+        path = run_dir(self.out, name)
+        return (path / "config.json").exists() and chunks_done(path) >= \
+            self.specs[name].config.num_chunks
+
+    def available(self, claim: str) -> tuple[str, ...]:
+        """The claim's runs that have finished (a partial claim is measured on them)."""
+        return tuple(n for n in claim_runs(claim) if self.finished(n))
 
     def random(self, name: str) -> float:
         cfg = self.specs[name].config
@@ -89,14 +98,21 @@ def _finals(ctx: Context, names: tuple[str, ...], keys: tuple[str, ...]) -> list
     return lines
 
 
-def _section(claim: str, title: str, paper: str, lines: list[str], verdict: str, why: str,
-             figures: list[str], numbers: dict | None = None) -> Section:
+def _section(ctx: Context, claim: str, title: str, paper: str, lines: list[str], verdict: str,
+             why: str, figures: list[str], numbers: dict | None = None) -> Section:
+    """A claim measured on fewer runs than it needs cannot be reproduced, only refuted."""
+    missing = [n for n in claim_runs(claim) if not ctx.finished(n)]
+    if missing:
+        why += f"; not finished yet: {', '.join(missing)}"
+        lines = [f"**Partial:** {', '.join(missing)} not finished yet; measured on the "
+                 "others.", ""] + lines
+        verdict = stats.INCONCLUSIVE if verdict == stats.REPRODUCED else verdict
     return Section(claim, title, paper, list(claim_runs(claim)), lines, verdict, why, figures,
                    numbers or {})
 
 
 def meetup(ctx: Context) -> Section:
-    names = claim_runs("meetup")
+    names = ctx.available("meetup")
     panels = (("eval_return", "greedy return"), ("eval_meetings", "meetings per episode"),
               ("eval_length", "episode length"), ("eval_stoch_return", "stochastic return"))
     fig = _curves(ctx, names, panels, "meetup.png", "Meetup", baseline=names[0])
@@ -107,7 +123,7 @@ def meetup(ctx: Context) -> Section:
         "Greedy return averaged over the evaluation points up to the last step both runs of a "
         "pair reached (over training):", ""] + pairs
     verdict = stats.ordered_verdict(signs)
-    return _section("meetup", "Meetup: ja > attention > MADDPG > ippo (5.1, Figure 3)",
+    return _section(ctx, "meetup", "Meetup: ja > attention > MADDPG > ippo (5.1, Figure 3)",
                     "ja learns fastest, then attention without the bonus, then MADDPG, then "
                     "independent PPO.", lines, verdict,
                     f"pairwise results in order: {' '.join(signs)} (> holds, ~ not told apart, "
@@ -115,7 +131,7 @@ def meetup(ctx: Context) -> Section:
 
 
 def staghunt(ctx: Context) -> Section:
-    names = claim_runs("staghunt")
+    names = ctx.available("staghunt")
     panels = (("eval_stags_hunted", "stags hunted per episode"),
               ("eval_return", "greedy return"), ("eval_stoch_stags_hunted", "stags (stochastic)"))
     fig = _curves(ctx, names, panels, "staghunt.png", "StagHunt", baseline=names[0])
@@ -132,7 +148,7 @@ def staghunt(ctx: Context) -> Section:
         why = "no method hunts the stag at this budget"
     else:
         why = f"ja against each other method (last 3 evaluations): {' '.join(signs)}"
-    return _section("staghunt", "StagHunt: only ja learns to hunt the stag (5.1)",
+    return _section(ctx, "staghunt", "StagHunt: only ja learns to hunt the stag (5.1)",
                     "only agents with the joint-attention bonus learn to hunt the stag "
                     "together.", lines, verdict, why, [fig])
 
@@ -153,7 +169,7 @@ def colorgather(ctx: Context) -> Section:
         verdict, why = stats.INCONCLUSIVE, "not told apart, but not above the random policy"
     else:
         verdict, why = stats.REPRODUCED, "not told apart, both above the random policy"
-    return _section("colorgather", "ColorGather: ja about equal to attention (5.1)",
+    return _section(ctx, "colorgather", "ColorGather: ja about equal to attention (5.1)",
                     "the bonus neither helps nor hurts much in ColorGather.", lines, verdict,
                     why, [fig])
 
@@ -179,7 +195,7 @@ def attention(ctx: Context) -> Section:
         f"{d_top:+.3f} ± {e_top:.3f} ({s_top}); attention minus ja, JSD: {d_jsd:+.3f} ± "
         f"{e_jsd:.3f} ({s_jsd})."]
     figures = attention_pictures(ctx.out, names, ctx.figure)
-    return _section("attention", "Attention maps: ja agents attend to the same cells "
+    return _section(ctx, "attention", "Attention maps: ja agents attend to the same cells "
                     "(Figure 4)", "agents trained with the bonus attend to the same elements "
                     "more than agents with attention alone.", lines,
                     stats.ordered_verdict([s_top, s_jsd]),
@@ -191,7 +207,9 @@ def generalisation(ctx: Context) -> Section:
     episodes = ctx.budget.generalisation_episodes
     lines, signs, numbers = [], [], {}
     for claim, env in BASE_ENVS.items():
-        names = tuple(n for n in claim_runs("generalisation") if n.startswith(claim + "-"))
+        names = tuple(n for n in ctx.available("generalisation") if n.startswith(claim + "-"))
+        if not names:
+            continue
         table = {n: {v: measures.cached(
             ctx.out / "evals" / f"{n}@{v}.json",
             lambda n=n, v=v: measures.generalisation(run_dir(ctx.out, n), v, episodes))
@@ -207,7 +225,7 @@ def generalisation(ctx: Context) -> Section:
                 lines.append(f"- {env}, ja vs {_label(other)} over the variants: "
                              f"{diff:+.2f} ± {se:.2f} ({sign})")
         lines.append("")
-    return _section("generalisation", "Generalisation: zero-shot on the variants (5.2)",
+    return _section(ctx, "generalisation", "Generalisation: zero-shot on the variants (5.2)",
                     f"ja agents do better than the others on unseen variants ({episodes} "
                     "greedy episodes per variant and seed).", lines,
                     stats.ordered_verdict(signs), f"ja against each method and env: "
@@ -251,13 +269,13 @@ def experts(ctx: Context) -> Section:
     why = f"ja beside the expert, attention beside it, ja alone: {' '.join(signs)}"
     if np.mean(skill) < 0.5:
         verdict, why = stats.INCONCLUSIVE, f"the expert did not learn the task ({why})"
-    return _section("experts", "Social learning with an expert: TaskList (5.3)",
+    return _section(ctx, "experts", "Social learning with an expert: TaskList (5.3)",
                     "novices beside a frozen expert learn faster with the bonus than without "
                     "it, and both faster than alone.", lines, verdict, why, [fig])
 
 
 def divergences(ctx: Context) -> Section:
-    names = claim_runs("divergences")
+    names = ctx.available("divergences")
     upto = min(stats.last_step(ctx.rows(n)) for n in names)
     rows = {("jsd" if n == "meetup-ja" else n.rsplit("-", 1)[1]): [
         r for r in ctx.rows(n) if r["env_steps"] <= upto] for n in names}
@@ -268,7 +286,7 @@ def divergences(ctx: Context) -> Section:
     signs, lines = [], [f"Greedy return averaged over training up to step {upto:,.0f}:", ""]
     for k, v in values.items():
         lines.append(f"- {k}: {stats.fmt(v)}")
-    for other in ("kl", "clipped_jsd"):
+    for other in (k for k in values if k != "jsd"):
         sign, diff, se = stats.compare(values["jsd"], values[other])
         signs.append(sign)
         lines.append(f"- jsd minus {other}: {diff:+.2f} ± {se:.2f} ({sign})")
@@ -278,7 +296,7 @@ def divergences(ctx: Context) -> Section:
     else:
         verdict = stats.REPRODUCED if learned else stats.INCONCLUSIVE
         why = "no divergence told apart" + ("" if learned else ", none above random")
-    return _section("divergences", "Divergences: KL, JSD and clipped JSD (appendix)",
+    return _section(ctx, "divergences", "Divergences: KL, JSD and clipped JSD (appendix)",
                     "no significant difference between the three divergences in Meetup.",
                     lines, verdict, why, ["figures/divergences.png"])
 
@@ -299,7 +317,7 @@ def cost(ctx: Context) -> Section:
         "in the study's process after its training; other load on the machine is not "
         "controlled)."]
     ok = abs(flops - 1) < 0.02 and abs(time - 1) < 0.10
-    return _section("cost", "Cost: the bonus adds no network pass (4.2)",
+    return _section(ctx, "cost", "Cost: the bonus adds no network pass (4.2)",
                     "the joint-attention bonus reuses the attention maps of the forward pass.",
                     lines, stats.REPRODUCED if ok else stats.NOT_REPRODUCED,
                     f"FLOPs ratio {flops:.3f} (within 2%: {abs(flops - 1) < 0.02}), time ratio "

@@ -44,8 +44,8 @@ BUDGETS = {
         generalisation_episodes=2, attention_episodes=2, cost_repeats=2,
         sizes=dict(ColorGather=6, TaskList=6), variants=1),
     "cpu": Budget("cpu", "small", seeds=2, steps=dict(
-        meetup=491_520, maddpg_meetup=204_800, staghunt=102_400, maddpg_staghunt=51_200,
-        colorgather=102_400, divergences=163_840, expert=409_600, novices=102_400),
+        meetup=491_520, maddpg_meetup=122_880, staghunt=102_400, maddpg_staghunt=40_960,
+        colorgather=102_400, divergences=163_840, expert=204_800, novices=102_400),
         eval_every=dict(meetup=40_960, other=20_480), generalisation_episodes=30,
         attention_episodes=16, cost_repeats=5, sizes=dict(TaskList=8)),
     "paper": Budget("paper", "paper", seeds=5, steps=dict(

@@ -10,7 +10,7 @@ import pytest
 from jaxja.attention_figure import mutual_cells, pick_steps
 from jaxja.cli import main
 from jaxja.study import CLAIMS, measures, reproduce, stats
-from jaxja.study.execute import run_dir, train_runs
+from jaxja.study.execute import chunks_done, run_dir, train_runs
 from jaxja.study.matrix import BUDGETS, claim_runs, parse_claims, run_specs
 
 
@@ -171,3 +171,21 @@ def test_pick_steps_stay_in_the_live_part_of_the_episode():
     alive = np.array([True] * 5 + [False] * 5)
     assert pick_steps(alive).tolist() == [0, 1, 3, 4]
     assert pick_steps(np.ones(250, bool)).tolist() == [0, 13, 26, 39]
+
+
+def test_report_only_measures_a_partial_claim_on_its_finished_runs(smoke, tmp_path):
+    """meetup-ippo without its last checkpoint (still training): the Meetup claim is measured
+    on the other three and cannot be 'reproduced'; nothing is trained."""
+    import shutil
+
+    part = tmp_path / "part"
+    shutil.copytree(smoke, part)
+    checkpoints = run_dir(part, "meetup-ippo") / "checkpoints"
+    shutil.rmtree(checkpoints / str(max(int(p.name) for p in checkpoints.iterdir()
+                                        if p.name.isdigit())))
+    reproduce("smoke", part, report_only=True, progress=False)
+    meetup = json.loads((part / "results.json").read_text())["claims"]["meetup"]
+    assert "not finished yet: meetup-ippo" in meetup["why"]
+    assert meetup["verdict"] != stats.REPRODUCED
+    assert "| ippo |" not in "\n".join(meetup["lines"])
+    assert chunks_done(run_dir(part, "meetup-ippo")) == 1  # not trained further

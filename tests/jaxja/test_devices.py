@@ -1,0 +1,77 @@
+"""Seeds split over devices: the same metrics and parameters on 4 (forced host) devices as on 1,
+and clear errors for device counts that do not fit.
+
+Not bitwise: with 1 seed per device XLA vectorises each seed's arithmetic differently from a
+batch of 4 on one device, so parameters differ in the last bits (about 1e-8 after a tiny run).
+"""
+
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from jaxja.config import preset
+from jaxja.devices import seed_devices
+from jaxja.plots import read_metrics
+from jaxja.runner import Run
+
+# Runs in a subprocess: the host device count must be set before JAX starts.
+FOUR_DEVICES = textwrap.dedent("""
+    import sys, jax, numpy as np
+    from jaxja.config import preset
+    from jaxja.runner import Run
+    assert jax.local_device_count() == 4, jax.devices()
+    cfg = preset("tiny", env="Meetup", method="ja")
+    states = {}
+    for d in (1, 4):
+        run = Run(cfg, f"{sys.argv[1]}/d{d}", num_seeds=4, progress=False, devices=d)
+        states[d] = run.train()
+        assert run.num_devices == d
+    resumed, _ = run.initial_state(truncate=False)  # the 4-device run, from its checkpoint
+    shards = {s.device for s in jax.tree.leaves(resumed.params)[0].addressable_shards}
+    assert len(shards) == 4, shards
+    worst = 0.0
+    for a, b in zip(jax.tree.leaves(states[1]), jax.tree.leaves(states[4]), strict=True):
+        a, b = np.asarray(a), np.asarray(b)
+        if a.dtype.kind == "f":
+            np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+            worst = max(worst, float(np.abs(a - b).max(initial=0.0)))
+        else:
+            np.testing.assert_array_equal(a, b)
+    print("same", worst)
+""")
+
+
+@pytest.mark.slow
+def test_four_devices_train_the_same_as_one(tmp_path):
+    env = {**os.environ, "XLA_FLAGS": os.environ.get("XLA_FLAGS", "")
+           + " --xla_force_host_platform_device_count=4"}
+    out = subprocess.run([sys.executable, "-c", FOUR_DEVICES, str(tmp_path)], env=env,
+                         capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "same" in out.stdout
+    one, four = (read_metrics(tmp_path / d / "metrics.csv") for d in ("d1", "d4"))
+    assert len(one) == len(four) == 4 * 2
+    for a, b in zip(one, four, strict=True):
+        for k in a.keys() - {"steps_per_s"}:
+            np.testing.assert_allclose(a[k], b[k], rtol=1e-4, atol=1e-5, err_msg=k)
+
+
+def test_device_counts_that_do_not_fit_are_named_before_anything_is_written(tmp_path):
+    with pytest.raises(ValueError, match="this process has 1"):
+        Run(preset("tiny"), tmp_path / "run", num_seeds=2, devices=2)
+    assert not (tmp_path / "run").exists()
+    assert seed_devices(3) == 1  # the default: all local devices the seeds divide over
+
+
+def test_default_uses_the_devices_the_seeds_divide_over(monkeypatch):
+    import jax
+
+    monkeypatch.setattr(jax, "local_device_count", lambda: 4)
+    assert seed_devices(6) == 2
+    assert seed_devices(8) == 4
+    with pytest.raises(ValueError, match=r"--devices one of \[1, 3\]"):
+        seed_devices(3, 2)
