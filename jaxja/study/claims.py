@@ -117,17 +117,20 @@ def meetup(ctx: Context) -> Section:
               ("eval_length", "episode length"), ("eval_stoch_return", "stochastic return"))
     fig = _curves(ctx, names, panels, "meetup.png", "Meetup", baseline=names[0])
     signs, pairs = _pairs(ctx, names, "eval_return")
+    meet_signs, meet_pairs = _pairs(ctx, names, "eval_meetings")
     lines = _finals(ctx, names, ("eval_return", "eval_meetings", "eval_length",
                                  "eval_stoch_return")) + [
         "", f"Random policy: {ctx.random(names[0]):.2f}.", "",
-        "Greedy return averaged over the evaluation points up to the last step both runs of a "
-        "pair reached (over training):", ""] + pairs
+        "Greedy return (the paper's measure) averaged over the evaluation points up to the "
+        "last step both runs of a pair reached (over training):", ""] + pairs + [
+        "", "The same for the meetings per episode (the task's own success measure):",
+        ""] + meet_pairs
     verdict = stats.ordered_verdict(signs)
     return _section(ctx, "meetup", "Meetup: ja > attention > MADDPG > ippo (5.1, Figure 3)",
                     "ja learns fastest, then attention without the bonus, then MADDPG, then "
                     "independent PPO.", lines, verdict,
-                    f"pairwise results in order: {' '.join(signs)} (> holds, ~ not told apart, "
-                    "< reversed)", [fig])
+                    f"greedy return, pairs in order: {' '.join(signs)} (> holds, ~ not told "
+                    f"apart, < reversed); meetings: {' '.join(meet_signs)}", [fig])
 
 
 def staghunt(ctx: Context) -> Section:
