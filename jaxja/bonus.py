@@ -134,6 +134,6 @@ def beta_schedule(
 ) -> jax.Array:
     """Bonus weight: linear from 0 to beta_max over the first warmup_steps env steps, then flat."""
     steps = jnp.asarray(env_steps, jnp.float32)
-    if warmup_steps <= 0:
-        return jnp.full_like(steps, beta_max)
-    return beta_max * jnp.clip(steps / float(warmup_steps), 0.0, 1.0)
+    warmup = jnp.asarray(warmup_steps, jnp.float32)  # may be traced (jaxja.hparams)
+    ramp = jnp.clip(steps / jnp.maximum(warmup, 1.0), 0.0, 1.0)
+    return beta_max * jnp.where(warmup > 0, ramp, 1.0)

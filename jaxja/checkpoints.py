@@ -29,8 +29,14 @@ class Checkpoints:
     def __init__(self, run_dir: pathlib.Path, keep: int = 2):
         self.dir = (run_dir / "checkpoints").resolve()
         self.damaged_dir = (run_dir / "checkpoints-damaged").resolve()
-        options = ocp.CheckpointManagerOptions(max_to_keep=keep, create=True,
-                                               enable_async_checkpointing=False)
+        # With several processes only process 0 saves and reads (jaxja.distributed): orbax
+        # must not wait for the others at its barriers.
+        me = jax.process_index()
+        alone = ocp.options.MultiprocessingOptions(primary_host=me, active_processes={me})
+        options = ocp.CheckpointManagerOptions(
+            max_to_keep=keep, create=True, enable_async_checkpointing=False,
+            multiprocessing_options=alone if jax.process_count() > 1 else
+            ocp.options.MultiprocessingOptions())
         self.manager = ocp.CheckpointManager(self.dir, options=options)
 
     def latest(self) -> int | None:

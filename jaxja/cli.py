@@ -18,11 +18,26 @@ import sys
 from typing import Any
 
 from jaxja.config import METHODS, PRESETS, TrainConfig, describe, preset, preset_settings
+from jaxja.distributed import is_writer as run_writes
 from jaxja.flags import add_flags, given
 from jaxja.interrupts import RunInterrupted
 from jaxja.nets.config import NetConfig
 from jaxja.rundir import DiskFullError
 from jaxja_envs.overrides import parse_overrides
+
+SWEEP_HELP = """A grid of settings x seeds, trained as few compiled programs as the shapes
+allow:
+
+    jaxja sweep --env Meetup --method ja --grid lr=1e-4,3e-4,1e-3 --grid beta_max=0,1e-3,1e-2 \\
+        --seeds 3 --out sweeps/meetup-lr-beta
+
+Continuous settings (lr, gamma, gae_lambda, clip_eps, vf_coef, ent_coef, max_grad_norm,
+beta_max, beta_warmup_steps; for maddpg: maddpg_lr, max_grad_norm, gamma, maddpg_tau,
+maddpg_gumbel_temperature) are inputs of the program: all their values and seeds are rows of
+ONE vmapped program. Every other setting (network sizes, num_envs, rollout_len, divergence,
+...) shapes the program: the grid is split into one program per combination of those,
+trained one after another. Values are comma-separated (';' for a tuple such as fc_sizes).
+"""
 
 # TrainConfig fields with flags of their own shape (--env, --method, --env-arg) or none.
 _NOT_FLAGS = ("env", "method", "env_overrides", "net")
@@ -42,27 +57,19 @@ def _parser() -> argparse.ArgumentParser:
 
     t = sub.add_parser("train", help="train agents; writes config.json, metrics.csv, "
                                      "curves.png, attention.png and checkpoints")
-    t.add_argument("--env", default="Meetup", help="any registered env name")
-    t.add_argument("--method", default="ja", help=f"one of {', '.join(METHODS)}")
-    t.add_argument("--preset", default="small", help=f"one of {', '.join(PRESETS)} "
-                   "(default small: a 6x6 grid and a small network, minutes on 2 cores; for "
-                   "Meetup an 8x8 grid and the settings of docs/meetup-learning.md; "
-                   "paper: the paper's sizes)")
-    t.add_argument("--seeds", type=int, default=1, help="seeds run as one vmapped program")
-    t.add_argument("--seed", type=int, default=0, help="first seed")
-    t.add_argument("--devices", type=int, default=None, help="local devices the seed axis is "
-                   "split over (default: all that the seeds divide evenly over)")
-    t.add_argument("--out", required=True, help="run directory")
-    t.add_argument("--resume", action="store_true", help="continue the run in --out")
-    t.add_argument("--overwrite", action="store_true", help="replace an existing --out")
-    t.add_argument("--env-arg", action="append", default=[], metavar="KEY=VALUE",
-                   help="env setting override, e.g. --env-arg size=8 (repeatable)")
-    t.add_argument("--no-progress", action="store_true")
+    _add_run_flags(t, "run")
     t.add_argument("--no-attention", action="store_true", help="skip attention.png")
     t.add_argument("--tensorboard", action="store_true", help="also log every metric and the "
                    "config to RUN/tensorboard/ (needs tensorboardX: jaxja[tensorboard])")
-    add_flags(t, TrainConfig, skip=_NOT_FLAGS, preset_values=_preset_values(net=False))
-    add_flags(t, NetConfig, preset_values=_preset_values(net=True))
+
+    sw = sub.add_parser("sweep", help="a grid of settings x seeds: traced settings share one "
+                        "program; writes metrics.csv, summary.csv, sweep_SETTING.png",
+                        description=SWEEP_HELP,
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
+    sw.add_argument("--grid", action="append", default=[], metavar="NAME=V1,V2,...",
+                    help="a swept setting and its values (repeatable; the grid is every "
+                    "combination); any TrainConfig or NetConfig setting")
+    _add_run_flags(sw, "sweep")
 
     e = sub.add_parser("eval", help="greedy evaluation of a trained run on any env")
     e.add_argument("--run", required=True)
@@ -102,6 +109,51 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _add_run_flags(p: argparse.ArgumentParser, what: str) -> None:
+    """The flags `train` and `sweep` share: the env, method, preset, seeds, devices,
+    processes, directory and every setting of TrainConfig and NetConfig."""
+    p.add_argument("--env", default="Meetup", help="any registered env name")
+    p.add_argument("--method", default="ja", help=f"one of {', '.join(METHODS)}")
+    p.add_argument("--preset", default="small", help=f"one of {', '.join(PRESETS)} "
+                   "(default small: a 6x6 grid and a small network, minutes on 2 cores; for "
+                   "Meetup an 8x8 grid and the settings of docs/meetup-learning.md; "
+                   "paper: the paper's sizes)")
+    p.add_argument("--seeds", type=int, default=1, help="seeds run as one vmapped program")
+    p.add_argument("--seed", type=int, default=0, help="first seed")
+    p.add_argument("--devices", type=int, default=None, help="local devices the seed axis is "
+                   "split over (default: all that the seeds divide evenly over)")
+    _add_process_flags(p)
+    p.add_argument("--out", required=True, help=f"{what} directory")
+    p.add_argument("--resume", action="store_true", help=f"continue the {what} in --out")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --out")
+    p.add_argument("--env-arg", action="append", default=[], metavar="KEY=VALUE",
+                   help="env setting override, e.g. --env-arg size=8 (repeatable)")
+    p.add_argument("--no-progress", action="store_true")
+    add_flags(p, TrainConfig, skip=_NOT_FLAGS, preset_values=_preset_values(net=False))
+    add_flags(p, NetConfig, preset_values=_preset_values(net=True))
+
+
+def _add_process_flags(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("several processes or hosts (jax.distributed; README: Devices)")
+    g.add_argument("--coordinator", default=None, metavar="HOST:PORT",
+                   help="process 0's address; every process of the run gets the same flags "
+                   "but its own --process-id (or JAXJA_COORDINATOR; 'auto': SLURM, Open MPI "
+                   "or Kubernetes give all three)")
+    g.add_argument("--num-processes", type=int, default=None, metavar="P",
+                   help="processes in the run (or JAXJA_NUM_PROCESSES)")
+    g.add_argument("--process-id", type=int, default=None, metavar="I",
+                   help="this process, 0..P-1; process 0 writes the run directory (or "
+                   "JAXJA_PROCESS_ID)")
+
+
+def _join_processes(args: argparse.Namespace) -> None:
+    """jax.distributed before any JAX computation, when the flags or JAXJA_* ask for it."""
+    from jaxja import distributed
+
+    distributed.initialize(*distributed.settings_from_env(
+        args.coordinator, args.num_processes, args.process_id))
+
+
 def _train_config(args: argparse.Namespace) -> TrainConfig:
     """The preset, then the flags given on top of it."""
     base = preset_settings(args.preset, args.env, args.method)
@@ -120,14 +172,17 @@ def _train_config(args: argparse.Namespace) -> TrainConfig:
 def _train(args: argparse.Namespace) -> None:
     from jaxja.runner import Run
 
+    _join_processes(args)  # before the config: building an env starts JAX
     config = None if args.resume else _train_config(args)
-    if config is not None:
+    if config is not None and run_writes():
         print(describe(config), flush=True)
     run = Run(config, args.out,
               num_seeds=args.seeds, seed=args.seed, resume=args.resume,
               overwrite=args.overwrite, progress=not args.no_progress,
               tensorboard=args.tensorboard, devices=args.devices)
     state = run.train(handle_signals=True)
+    if not run.writer:
+        return
     print(f"wrote {run.out / 'metrics.csv'} and {run.out / 'curves.png'}")
     if not args.no_attention and run.learner.agents.has_attention:
         import jax
@@ -140,6 +195,28 @@ def _train(args: argparse.Namespace) -> None:
                                overwrite=True, title=f"{run.config.env}, {run.config.method}, "
                                "seed 0, greedy")
         print(f"wrote {path}")
+
+
+def _sweep(args: argparse.Namespace) -> None:
+    from jaxja.sweep import Sweep, parse_grid
+
+    _join_processes(args)
+    base = grid = None
+    if not args.resume:
+        grid = parse_grid(args.grid)
+        base = _train_config(args)
+        if run_writes():
+            print(describe(base), flush=True)
+    sweep = Sweep(base, grid, args.out, num_seeds=args.seeds, seed=args.seed,
+                  resume=args.resume, overwrite=args.overwrite,
+                  progress=not args.no_progress, devices=args.devices)
+    if run_writes():
+        print(f"{len(sweep.programs)} program(s) for {sum(len(p.settings) for p in sweep.programs)}"
+              f" setting(s) x {sweep.num_seeds} seed(s)", flush=True)
+    sweep.train()
+    if run_writes():
+        print(f"wrote {sweep.out / 'metrics.csv'}, {sweep.out / 'summary.csv'} and "
+              f"{len(sweep.grid)} plot(s)")
 
 
 def _eval(args: argparse.Namespace) -> None:
@@ -193,7 +270,7 @@ def _plot(args: argparse.Namespace) -> None:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        {"train": _train, "eval": _eval, "attention": _attention, "plot": _plot,
+        {"train": _train, "sweep": _sweep, "eval": _eval, "attention": _attention, "plot": _plot,
          "reproduce": _reproduce}[
             args.command](args)
     except (ValueError, TypeError, FileExistsError, FileNotFoundError) as err:

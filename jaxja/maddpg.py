@@ -35,6 +35,7 @@ from jaxja import replay
 from jaxja.agents_io import agent_major
 from jaxja.config import TrainConfig
 from jaxja.evaluation import make_evaluate
+from jaxja.hparams import HParams, with_hparams
 from jaxja.learner import Learner, Metrics, make_optimizer, run_chunk, training_env
 from jaxja.nets.agents import scalar_inputs
 from jaxja.nets.feedforward import CentralCritic
@@ -267,13 +268,17 @@ def make_maddpg(config: TrainConfig) -> Learner:
     base_env = config.make_env()
     env = training_env(base_env)
     agents = FeedForwardAgents(config.net, base_env.num_agents)
-    nets = Nets(agents, CentralCritic(config.net),
-                make_optimizer(config.maddpg_lr, config.max_grad_norm))
+    def make_nets(cfg: TrainConfig) -> Nets:
+        return Nets(agents, CentralCritic(cfg.net), make_optimizer(cfg.maddpg_lr,
+                                                                   cfg.max_grad_norm))
+    nets = make_nets(config)
     evaluate = make_evaluate(base_env, agents, config.eval_episodes)
-    update = functools.partial(maddpg_update, nets, env, config)
     policy_params = lambda s: s.actor_params  # noqa: E731
 
-    def chunk(state: MADDPGState) -> tuple[MADDPGState, Metrics]:
+    def chunk(state: MADDPGState, hp: HParams | None = None) -> tuple[MADDPGState, Metrics]:
+        """`updates_per_chunk` updates and an evaluation; `hp`: traced settings."""
+        cfg = with_hparams(config, hp)
+        update = functools.partial(maddpg_update, make_nets(cfg), env, cfg)
         state, metrics = run_chunk(update, evaluate, policy_params, config.updates_per_chunk,
                                    state, nan_mean=_LOSSES)
         nan = jnp.float32(jnp.nan)

@@ -29,6 +29,7 @@ from jaxja.config import TrainConfig
 from jaxja.evaluation import make_evaluate
 from jaxja.experts import Experts, keep_frozen, load_experts, put_experts
 from jaxja.gae import gae
+from jaxja.hparams import HParams, with_hparams
 from jaxja.learner import Learner, Metrics, make_optimizer, run_chunk, training_env
 from jaxja.policy import Agents
 
@@ -141,8 +142,8 @@ def collect_trajectory(env: Any, agents: Agents, num_steps: int,
 
 # ----- 2. the bonus ------------------------------------------------------------------------------
 def add_bonus(config: TrainConfig, traj: Rollout, env_steps: jax.Array) -> TrainRewards:
-    """Env rewards plus beta * r_JA for 'ja' (beta at `env_steps`); r_JA and the divergence
-    are logged for 'attention' too."""
+    """Env rewards plus beta * r_JA (beta at `env_steps`; 'attention' has beta_max 0, see
+    `jaxja.hparams.with_hparams`); r_JA and the divergence are logged for 'attention' too."""
     if traj.maps is None:
         nan = jnp.float32(jnp.nan)
         return TrainRewards(traj.rewards, nan, nan, jnp.float32(0.0))
@@ -151,7 +152,6 @@ def add_bonus(config: TrainConfig, traj: Rollout, env_steps: jax.Array) -> Train
                           config.clip_threshold).transpose(2, 0, 1)  # [A, T, N]
     div = bonus.mean_pairwise_divergence(per_step, config.divergence, config.clip_threshold)
     beta = bonus.beta_schedule(env_steps, config.beta_max, config.beta_warmup_steps)
-    beta = beta if config.method == "ja" else jnp.float32(0.0)
     return TrainRewards(traj.rewards + beta * r_ja, r_ja.mean(), div.mean(), beta)
 
 
@@ -277,10 +277,16 @@ def make_ppo(config: TrainConfig) -> Learner:
     experts = load_experts(config, base_env.num_agents, like)
     evaluate = make_evaluate(base_env, agents, config.eval_episodes, config.divergence,
                              config.aggregation, config.clip_threshold)
-    update = functools.partial(ppo_update, env, agents, tx, config, experts=experts)
     policy_params = lambda s: s.params  # noqa: E731
-    chunk = functools.partial(run_chunk, update, evaluate, policy_params,
-                              config.updates_per_chunk, nan_mean=("ja_bonus", "divergence"))
+
+    def chunk(state: PPOState, hp: HParams | None = None) -> tuple[PPOState, Metrics]:
+        """`updates_per_chunk` updates and an evaluation; `hp`: traced settings."""
+        cfg = with_hparams(config, hp)
+        update = functools.partial(ppo_update, env, agents, ppo_optimizer(cfg), cfg,
+                                   experts=experts)
+        return run_chunk(update, evaluate, policy_params, config.updates_per_chunk, state,
+                         nan_mean=("ja_bonus", "divergence"))
+
     return Learner(config=config, env=base_env, agents=agents,
                    init=functools.partial(init, experts=experts),
                    chunk=chunk, evaluate=evaluate, policy_params=policy_params)

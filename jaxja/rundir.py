@@ -135,9 +135,22 @@ def read_config(run_dir: pathlib.Path) -> tuple[TrainConfig, int, int]:
     return config, meta["num_seeds"], meta["seed"]
 
 
-def write_config(run_dir: pathlib.Path, config: TrainConfig, num_seeds: int, seed: int) -> None:
+def write_config(run_dir: pathlib.Path, config: TrainConfig, num_seeds: int, seed: int,
+                 rows: list[dict[str, Any]] | None = None) -> None:
+    """config.json, and run.json: the seeds (and a sweep's rows, see `jaxja.runner.Run`)."""
     replace_text(run_dir / "config.json", config.to_json())
-    replace_text(run_dir / "run.json", json.dumps({"num_seeds": num_seeds, "seed": seed}))
+    meta = {"num_seeds": num_seeds, "seed": seed, **({"rows": rows} if rows else {})}
+    replace_text(run_dir / "run.json", json.dumps(meta))
+
+
+def read_run_rows(run_dir: pathlib.Path) -> list[dict[str, Any]] | None:
+    """A sweep's rows from run.json (None for a plain run)."""
+    path = run_dir / "run.json"
+    rows = read_json(path).get("rows")
+    if rows is not None and not (isinstance(rows, list) and all(
+            isinstance(r, dict) and isinstance(r.get("seed"), int) for r in rows)):
+        raise RunDirError(f"{path}: rows must be a list of objects with an integer seed")
+    return rows
 
 
 # ----- creating and locking ---------------------------------------------------------------------

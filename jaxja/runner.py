@@ -8,6 +8,7 @@ that a crash, a full disk, a signal or a second process never damages what is th
 
 from __future__ import annotations
 
+import json
 import math
 import pathlib
 import signal
@@ -19,10 +20,12 @@ import jax
 import numpy as np
 from tqdm.auto import tqdm
 
-from jaxja import rundir
+from jaxja import distributed, rundir
 from jaxja.checkpoints import Checkpoints
 from jaxja.config import TrainConfig
 from jaxja.devices import seed_devices, seed_sharding
+from jaxja.hparams import check_row_settings, hparams
+from jaxja.hparams import stack as stack_hparams
 from jaxja.interrupts import NoSignals, RunInterrupted, StopOnSignal
 from jaxja.learner import make_learner
 from jaxja.plots import plot_runs, read_metrics
@@ -41,39 +44,56 @@ def seed_keys(seed: int, num_seeds: int) -> jax.Array:
     return jax.vmap(jax.random.PRNGKey)(seed + np.arange(num_seeds))
 
 
+def default_rows(seed: int, num_seeds: int) -> list[dict[str, Any]]:
+    """A run's rows (the lanes of its vmapped program): one per seed, no settings of its own."""
+    return [{"seed": seed + s} for s in range(num_seeds)]
+
+
 class Run:
     """A training run of `num_seeds` seeds in one compiled program.
+
+    `rows` (a sweep: `jaxja.sweep`) replaces the seeds by lanes of their own, each
+    {"seed": S, setting: value, ...} with settings among `jaxja.hparams.traced_settings`.
 
     With `resume`, the config and seeds are read from the directory (`config` is ignored).
     `read_only` (evaluation, pictures) reads a run without locking or writing it. `devices`
     (default: all local devices the seeds divide evenly over) splits the seed axis over a
-    device mesh (`jaxja.devices`).
+    device mesh (`jaxja.devices`). After `jaxja.distributed.initialize`, the mesh spans every
+    process's devices and only process 0 touches `out` (`jaxja.distributed`).
     """
 
     def __init__(self, config: TrainConfig | None, out: str | pathlib.Path, num_seeds: int = 1,
                  seed: int = 0, resume: bool = False, overwrite: bool = False,
                  progress: bool = True, read_only: bool = False, tensorboard: bool = False,
-                 devices: int | None = None):
+                 devices: int | None = None, rows: list[dict[str, Any]] | None = None):
         self.out = pathlib.Path(out)
+        self.writer = distributed.is_writer() and not read_only
+        num_seeds = len(rows) if rows else num_seeds
         if num_seeds < 1:
             raise ValueError(f"num_seeds={num_seeds}: must be >= 1")
         if not resume:
             config = config.validate()  # before touching the directory or compiling
+            for row in rows or ():
+                check_row_settings(config, {k: v for k, v in row.items() if k != "seed"})
             seed_devices(num_seeds, devices)
-        rundir.prepare(self.out, resume, overwrite)
-        if resume:
-            config, num_seeds, seed = rundir.read_config(self.out)
-        self.num_devices = seed_devices(num_seeds, devices)
-        self.release = (lambda: None) if read_only else rundir.acquire(self.out)
+        # Process 0 checks, reads and locks the directory; its errors reach every process.
+        found = distributed.on_writer(lambda: self._prepare(resume, overwrite, read_only))
+        self.release = getattr(self, "_release", lambda: None)
         try:
-            if not resume:
-                rundir.write_config(self.out, config, num_seeds, seed)
+            if resume:
+                config, num_seeds, seed, rows = _parse_run(found)
+            self.rows = rows or default_rows(seed, num_seeds)
+            distributed.check_same_settings(dict(config=config.to_json(), rows=self.rows,
+                                                 out=str(self.out)))
+            self.num_devices = seed_devices(num_seeds, devices)
+            if not resume and self.writer:
+                rundir.write_config(self.out, config, num_seeds, seed, rows)
             self.config, self.num_seeds, self.seed = config, num_seeds, seed
-            self.progress = progress
+            self.progress = progress and distributed.is_writer()
             self.learner = make_learner(config)
-            self.checkpoints = Checkpoints(self.out)
+            self.checkpoints = Checkpoints(self.out) if distributed.is_writer() else None
             self.tensorboard = None  # jaxja/logging_tb.py: RUN/tensorboard/seed_N/
-            if tensorboard:
+            if tensorboard and self.writer:
                 from jaxja.logging_tb import TensorBoardWriter
 
                 self.tensorboard = TensorBoardWriter(self.out, config.to_json(),
@@ -86,18 +106,40 @@ class Run:
         self._init = jax.jit(jax.vmap(self.learner.init), out_shardings=self.sharding)
         self._chunk = jax.jit(jax.vmap(self.learner.chunk), in_shardings=self.sharding,
                               out_shardings=self.sharding)
+        # The continuous settings enter as inputs, one value per row (jaxja.hparams).
+        self.hparams = distributed.to_global(row_hparams(config, self.rows), self.sharding)
+
+    def _prepare(self, resume: bool, overwrite: bool, read_only: bool) -> str | None:
+        """Process 0: check `out`, lock it, and (resume) read its config and seeds as JSON."""
+        rundir.prepare(self.out, resume, overwrite)
+        found = None
+        if resume:
+            config, num_seeds, seed = rundir.read_config(self.out)
+            found = json.dumps({"config": json.loads(config.to_json()),
+                                "num_seeds": num_seeds, "seed": seed,
+                                "rows": rundir.read_run_rows(self.out)})
+        if not read_only:
+            self._release = rundir.acquire(self.out)
+        return found
 
     # ----- state ---------------------------------------------------------------------------
     def initial_state(self, truncate: bool = True) -> tuple[Any, int]:
         """(state, chunks done): fresh, or the latest good checkpoint of a resumed run; with
         `truncate`, metrics.csv rows past it are dropped (they will be recomputed)."""
-        keys = jax.device_put(seed_keys(self.seed, self.num_seeds), self.sharding)
-        restored = self.checkpoints.restore_latest_good(jax.eval_shape(self._init, keys))
-        if restored is not None:
-            state, done = jax.device_put(restored[0], self.sharding), restored[1]
+        seeds = np.array([row["seed"] for row in self.rows])
+        keys = distributed.to_global(jax.vmap(jax.random.PRNGKey)(seeds), self.sharding)
+        like = jax.eval_shape(self._init, keys)
+        restored = None
+        if distributed.is_writer():
+            restored = self.checkpoints.restore_latest_good(like)
+        done = int(distributed.from_writer(np.int32(-1 if restored is None else restored[1])))
+        if done >= 0:
+            host = restored[0] if restored is not None else jax.tree.map(
+                lambda x: np.zeros(x.shape, x.dtype), like)
+            state = distributed.to_global(distributed.from_writer(host), self.sharding)
         else:
             state, done = self._init(keys), 0
-        if truncate:
+        if truncate and self.writer:
             rundir.keep_rows_before(self.out / "metrics.csv", done)
         return state, done
 
@@ -110,7 +152,8 @@ class Run:
         try:
             with StopOnSignal() if handle_signals else NoSignals() as stop:
                 state = self._train(stop, stop_after, on_chunk or (lambda steps: None))
-            self.plot()
+            if self.writer:
+                self.plot()
             return state
         finally:
             if self.tensorboard is not None:
@@ -126,22 +169,19 @@ class Run:
                    self.config.steps_per_chunk, unit="step", disable=not self.progress,
                    desc=f"{self.config.method} {self.config.env}", dynamic_ncols=True)
         step = self._compile(stop, state, done, bar) if done < todo else None
+        host = None
         for chunk in range(done, todo):
             t0 = time.perf_counter()
-            out = stop.call(lambda s=state: jax.device_get(step(s)))
+            out = stop.call(lambda s=state: self._step_and_fetch(step, s, self.hparams))
             if out is None:
                 raise self._interrupted(stop, chunk, busy=True)
-            new_state, metrics = out
+            new_state, host, metrics = out
             seconds = time.perf_counter() - t0
             self._check_finite(metrics, chunk)
             state = new_state
             steps_per_s = self.config.steps_per_chunk * self.num_seeds / seconds
-            self._write_metrics(chunk, metrics, steps_per_s)
-            if self.tensorboard is not None:
-                self.tensorboard.write(chunk, {**metrics, "steps_per_s": np.full(
-                    self.num_seeds, round(steps_per_s, 1))})
-            with rundir.writing(self.checkpoints.dir / str(chunk + 1), chunk, self.out):
-                self.checkpoints.save(chunk + 1, state)
+            if self.writer:
+                self._save_chunk(chunk, host, metrics, steps_per_s)
             bar.update(self.config.steps_per_chunk)
             on_chunk(self.config.steps_per_chunk)
             bar.set_postfix(eval_return=f"{np.mean(metrics['eval_return']):.2f}",
@@ -149,18 +189,36 @@ class Run:
             if stop.signum is not None and chunk + 1 < todo:
                 raise self._interrupted(stop, chunk + 1, busy=False)
         bar.close()
-        return state
+        return host if host is not None else distributed.to_host(state)
+
+    @staticmethod
+    def _step_and_fetch(step: Any, state: Any,
+                        hp: Any) -> tuple[Any, Any, dict[str, np.ndarray]]:
+        """One chunk: (the new state on the devices, its host copy, the metrics on host)."""
+        new_state, metrics = step(state, hp)
+        host, metrics = distributed.to_host((new_state, metrics))
+        return new_state, host, metrics
+
+    def _save_chunk(self, chunk: int, state: Any, metrics: dict[str, np.ndarray],
+                    steps_per_s: float) -> None:
+        self._write_metrics(chunk, metrics, steps_per_s)
+        if self.tensorboard is not None:
+            self.tensorboard.write(chunk, {**metrics, "steps_per_s": np.full(
+                self.num_seeds, round(steps_per_s, 1))})
+        with rundir.writing(self.checkpoints.dir / str(chunk + 1), chunk, self.out):
+            self.checkpoints.save(chunk + 1, state)
 
     def _compile(self, stop: Any, state: Any, done: int, bar: Any) -> Any:
         t0 = time.perf_counter()
-        step = stop.call(lambda: self._chunk.lower(state).compile())
+        step = stop.call(lambda: self._chunk.lower(state, self.hparams).compile())
         if step is None:
             raise self._interrupted(stop, done, busy=True)
         self.compile_seconds = time.perf_counter() - t0
-        bar.write(f"compiled one chunk ({self.config.updates_per_chunk} updates + "
-                  f"evaluation) for {self.num_seeds} seed(s) in {self.compile_seconds:.1f} s"
-                  + (f", seeds split over {self.num_devices} devices"
-                     if self.num_devices > 1 else ""))
+        if distributed.is_writer():
+            bar.write(f"compiled one chunk ({self.config.updates_per_chunk} updates + "
+                      f"evaluation) for {self.num_seeds} seed(s) in {self.compile_seconds:.1f} s"
+                      + (f", seeds split over {self.num_devices} devices"
+                         if self.num_devices > 1 else ""))
         return step
 
     def _interrupted(self, stop: Any, chunks_done: int, busy: bool) -> RunInterrupted:
@@ -178,13 +236,14 @@ class Run:
             seed = int(np.argmax(bad >= 0))
             raise NonFiniteLossError(
                 f"the environment {self.config.env} returned a non-finite reward at update "
-                f"{int(bad.flat[seed])} (seed {self.seed + seed}, chunk {chunk}); {kept}")
+                f"{int(bad.flat[seed])} (seed {self.rows[seed]['seed']}, chunk {chunk}); "
+                f"{kept}")
         bad = np.asarray(metrics["first_nonfinite_update"])
         if (bad >= 0).any():
             seed = int(np.argmax(bad >= 0))
             raise NonFiniteLossError(
-                f"non-finite loss at update {int(bad[seed])} (seed {self.seed + seed}, chunk "
-                f"{chunk}); {kept}")
+                f"non-finite loss at update {int(bad[seed])} (seed "
+                f"{self.rows[seed]['seed']}, chunk {chunk}); {kept}")
 
     def _write_metrics(self, chunk: int, metrics: dict[str, np.ndarray],
                        steps_per_s: float) -> None:
@@ -192,9 +251,11 @@ class Run:
                                                                    "steps_per_s")]
         names += sorted(k for k in metrics if k not in names)
         rows = []
+        settings = [k for k in self.rows[0] if k != "seed"]  # a sweep's columns
+        names[1:1] = settings
         for s in range(self.num_seeds):
             row = {k: _scalar(metrics[k][s]) for k in metrics}
-            row.update(seed=self.seed + s, chunk=chunk, steps_per_s=round(steps_per_s, 1))
+            row.update(self.rows[s], chunk=chunk, steps_per_s=round(steps_per_s, 1))
             rows.append(row)
         rundir.append_rows(self.out / "metrics.csv", names, rows, chunk)
 
@@ -205,6 +266,18 @@ class Run:
             plot_runs({self.config.method: rows}, path,
                       title=f"{self.config.env}: {self.num_seeds} seed(s)")
         return path
+
+
+def _parse_run(found: str) -> tuple[TrainConfig, int, int, list[dict[str, Any]] | None]:
+    data = json.loads(found)
+    return (TrainConfig.from_dict(data["config"]).validate(), data["num_seeds"], data["seed"],
+            data["rows"])
+
+
+def row_hparams(config: TrainConfig, rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
+    """The traced settings of every row [rows]: the config's, with the row's own on top."""
+    return stack_hparams([hparams(config.replace(**{k: v for k, v in row.items()
+                                                    if k != "seed"})) for row in rows])
 
 
 def _scalar(x: Any) -> float | int:

@@ -7,8 +7,9 @@ every env at every step (what an auto-reset under vmap does), costs more than th
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
-_GOLDEN = jnp.uint32(0x9E3779B9)
+_GOLDEN = np.uint32(0x9E3779B9)  # numpy: importing must not start JAX (jax.distributed)
 
 # Stream numbers: every draw of a step or a layout, in one place. Draws from one seed with
 # distinct streams are independent; "+ agent" streams take the agent's index (at most 16).

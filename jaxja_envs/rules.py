@@ -10,13 +10,14 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from jaxja_envs import cells, rng
 from jaxja_envs import constants as C
 from jaxja_envs.types import EnvState
 
-_EMPTY = jnp.asarray(C.EMPTY_CELL)
-_WALL = jnp.asarray(C.WALL_CELL)
+_EMPTY = np.asarray(C.EMPTY_CELL)  # numpy: importing must not start JAX
+_WALL = np.asarray(C.WALL_CELL)
 
 
 class Events(NamedTuple):
