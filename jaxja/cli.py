@@ -1,6 +1,7 @@
 """`jaxja`: train, evaluate and draw attention from the command line.
 
     jaxja train --env Meetup --method ja --seeds 5 --total-steps 200000 --out runs/meetup-ja
+    jaxja sweep --env Meetup --grid lr=1e-4,3e-4 --grid beta_max=0,1e-2 --seeds 3 --out sweeps/m
     jaxja eval --run runs/meetup-ja --env Meetup-MultiTarget --episodes 30
     jaxja attention --run runs/meetup-ja --out attention.gif
     jaxja plot --runs runs/meetup-ippo runs/meetup-ja --out compare.png
@@ -269,6 +270,9 @@ def _plot(args: argparse.Namespace) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    from jaxja import compile_cache
+
+    compile_cache.enable()
     try:
         {"train": _train, "sweep": _sweep, "eval": _eval, "attention": _attention, "plot": _plot,
          "reproduce": _reproduce}[

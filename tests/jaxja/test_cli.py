@@ -91,6 +91,30 @@ def test_bad_input_fails_before_compiling(tmp_path, capsys, argv, message):
     assert not out.exists()
 
 
+@pytest.mark.parametrize("argv, message", [
+    ([], "needs at least one --grid"),
+    (["--grid", "lr=1e-3,x"], "could not convert"),
+    (["--grid", "lr=1e-3", "--method", "qmix"], "method='qmix'"),
+    (["--grid", "num_envs=8,6", "--num-minibatches", "4"], "not divisible"),
+    (["--grid", "lr=1e-3", "--coordinator", "nohost"], "must be HOST:PORT"),
+])
+def test_bad_sweeps_fail_before_compiling(tmp_path, capsys, argv, message):
+    out = tmp_path / "sweep"
+    assert main(["sweep", "--out", str(out), "--preset", "tiny", *argv]) == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_train_and_sweep_take_the_same_flags():
+    from jaxja.cli import _parser
+
+    subs = _parser()._subparsers._group_actions[0].choices
+    train = {a.dest for a in subs["train"]._actions}
+    sweep = {a.dest for a in subs["sweep"]._actions}
+    assert train - sweep == {"no_attention", "tensorboard"}
+    assert sweep - train == {"grid"}
+
+
 def test_every_config_field_has_a_flag_whose_help_names_its_default():
     import dataclasses
 
