@@ -46,15 +46,20 @@ def stack(rows: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
 
 def with_hparams(config: TrainConfig, hp: HParams | None) -> TrainConfig:
     """The config a learner's chunk reads: the traced values in place of its numbers (no
-    validation: they are tracers), or (`hp=None`) its own numbers as constants; beta_max 0
-    for every method but 'ja' either way."""
-    values = dict(hp) if hp is not None else {}
-    if hp is None and config.method != "ja":
-        values["beta_max"] = 0.0
+    validation: they are tracers); `hp=None` keeps its own numbers as constants."""
     out = copy.copy(config)
-    for k, v in values.items():
+    for k, v in (hp or {}).items():
         object.__setattr__(out, k, v)
     return out
+
+
+def bonus_beta_max(config: TrainConfig) -> Any:
+    """The bonus weight after warm-up: the config's for 'ja', 0 for other methods. A traced
+    value is used as it is: `hparams` already gave the other methods 0, so that ja and
+    attention share one program."""
+    if config.method == "ja" or isinstance(config.beta_max, jax.Array | np.ndarray):
+        return config.beta_max
+    return 0.0
 
 
 def check_row_settings(config: TrainConfig, row: dict[str, Any]) -> None:

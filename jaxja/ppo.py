@@ -29,7 +29,7 @@ from jaxja.config import TrainConfig
 from jaxja.evaluation import make_evaluate
 from jaxja.experts import Experts, keep_frozen, load_experts, put_experts
 from jaxja.gae import gae
-from jaxja.hparams import HParams, with_hparams
+from jaxja.hparams import HParams, bonus_beta_max, with_hparams
 from jaxja.learner import Learner, Metrics, make_optimizer, run_chunk, training_env
 from jaxja.policy import Agents
 
@@ -142,8 +142,8 @@ def collect_trajectory(env: Any, agents: Agents, num_steps: int,
 
 # ----- 2. the bonus ------------------------------------------------------------------------------
 def add_bonus(config: TrainConfig, traj: Rollout, env_steps: jax.Array) -> TrainRewards:
-    """Env rewards plus beta * r_JA (beta at `env_steps`; 'attention' has beta_max 0, see
-    `jaxja.hparams.with_hparams`); r_JA and the divergence are logged for 'attention' too."""
+    """Env rewards plus beta * r_JA for 'ja' (beta at `env_steps`); r_JA and the divergence
+    are logged for 'attention' too."""
     if traj.maps is None:
         nan = jnp.float32(jnp.nan)
         return TrainRewards(traj.rewards, nan, nan, jnp.float32(0.0))
@@ -151,7 +151,7 @@ def add_bonus(config: TrainConfig, traj: Rollout, env_steps: jax.Array) -> Train
     r_ja = bonus.ja_bonus(per_step, config.divergence, config.aggregation,
                           config.clip_threshold).transpose(2, 0, 1)  # [A, T, N]
     div = bonus.mean_pairwise_divergence(per_step, config.divergence, config.clip_threshold)
-    beta = bonus.beta_schedule(env_steps, config.beta_max, config.beta_warmup_steps)
+    beta = bonus.beta_schedule(env_steps, bonus_beta_max(config), config.beta_warmup_steps)
     return TrainRewards(traj.rewards + beta * r_ja, r_ja.mean(), div.mean(), beta)
 
 

@@ -1,0 +1,141 @@
+"""Where one PPO update's time goes, part by part (the table in bench/README.md).
+
+    python bench/profile_update.py                       # small and paper configs, ja
+    python bench/profile_update.py --configs small --method attention
+
+Each part of `jaxja.ppo.ppo_update` is jitted on its own, on the inputs the update gives it,
+and timed as the best of --repeats calls after a warm-up:
+
+* rollout: `collect_trajectory` (rollout_len steps of the policy and the envs);
+* bonus: `add_bonus` (r_JA from the stored maps);
+* bootstrap + GAE: the value of the last observation and `advantages`;
+* forward: the loss of one minibatch (`ppo_loss` for every agent, vmapped);
+* forward + backward: `loss_grads` on one minibatch;
+* Adam: `tx.update` + `apply_updates` over the stacked parameters, on one gradient;
+* epochs: the whole `run_epochs` (num_epochs x num_minibatches gradient steps);
+* update: the whole `ppo_update`.
+The conv encoder's share of a forward is the network run with rollout_len 1 (time scan of
+one step) subtracted from the full one: printed as "time scan (recurrent part)".
+Writes bench/results/profile_update.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import os
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import optax
+from machine import machine  # bench/machine.py (scripts run from bench/)
+from train_throughput import CONFIGS, make_config, matmul_gflops
+
+from jaxja.agents_io import add_time, agent_major
+from jaxja.ppo import (Batch, add_bonus, advantages, collect_trajectory, loss_grads,
+                       make_ppo, ppo_loss, ppo_optimizer, ppo_update, run_epochs,
+                       select_envs)
+
+RESULTS = Path(__file__).parent / "results" / "profile_update.json"
+
+
+def best_of(fn, args, repeats: int) -> float:
+    jax.block_until_ready(fn(*args))
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def profile(name: str, method: str, repeats: int) -> dict:
+    cfg = make_config(name, method, quick=False)
+    learner = make_ppo(cfg)
+    env, agents = learner.env, learner.agents
+    from jaxja.learner import training_env
+    tenv = training_env(env)
+    tx = ppo_optimizer(cfg)
+    state = jax.jit(learner.init)(jax.random.PRNGKey(0))
+    collect = jax.jit(functools.partial(collect_trajectory, tenv, agents, cfg.rollout_len))
+    after, traj = collect(state)
+    rewards = jax.jit(functools.partial(add_bonus, cfg))(traj, state.env_steps)
+
+    def bootstrap_gae(st, traj, rewards):
+        last = agents.value(st.params, st.carry, add_time(agent_major(st.obs)), st.starts[None])
+        return advantages(cfg, traj, rewards, last)
+    adv, targets = jax.jit(bootstrap_gae)(after, traj, rewards.rewards)
+    data = Batch(carry0=state.carry, obs=traj.obs, starts=traj.starts, actions=traj.actions,
+                 log_probs=traj.log_probs, values=traj.values, advantages=adv, targets=targets)
+    mb = select_envs(data, jnp.arange(cfg.num_envs // cfg.num_minibatches))
+    forward = jax.vmap(functools.partial(ppo_loss, agents.model, cfg),
+                       in_axes=(0, Batch(0, 0, None, 0, 0, 0, 0, 0)))
+    grads, _ = jax.jit(functools.partial(loss_grads, agents.model, cfg))(state.params, mb)
+
+    def adam(params, opt_state, grads):
+        updates, opt_state = jax.vmap(tx.update)(grads, opt_state, params)
+        return optax.apply_updates(params, updates), opt_state
+
+    parts = {
+        "rollout": (collect, (state,)),
+        "bonus": (jax.jit(functools.partial(add_bonus, cfg)), (traj, state.env_steps)),
+        "bootstrap + GAE": (jax.jit(bootstrap_gae), (after, traj, rewards.rewards)),
+        "forward (1 minibatch)": (jax.jit(forward), (state.params, mb)),
+        "forward + backward (1 minibatch)": (
+            jax.jit(functools.partial(loss_grads, agents.model, cfg)), (state.params, mb)),
+        "Adam (1 step)": (jax.jit(adam), (state.params, state.opt_state, grads)),
+        "epochs": (jax.jit(functools.partial(run_epochs, agents.model, tx, cfg)),
+                   (state.params, state.opt_state, data, jax.random.PRNGKey(1))),
+        "update": (jax.jit(functools.partial(ppo_update, tenv, agents, tx, cfg)), (state,)),
+    }
+    seconds = {k: best_of(f, a, repeats) for k, (f, a) in parts.items()}
+    steps = cfg.num_epochs * cfg.num_minibatches
+    return {"config": name, "method": method, "num_envs": cfg.num_envs,
+            "rollout_len": cfg.rollout_len, "gradient_steps": steps,
+            "agent_steps_per_s": cfg.num_envs * cfg.rollout_len * env.num_agents
+            / seconds["update"], "seconds": seconds}
+
+
+def print_table(rec: dict) -> None:
+    s, steps = rec["seconds"], rec["gradient_steps"]
+    total = s["update"]
+    rows = [("rollout", s["rollout"]), ("bonus", s["bonus"]),
+            ("bootstrap + GAE", s["bootstrap + GAE"]),
+            (f"{steps} x forward", steps * s["forward (1 minibatch)"]),
+            (f"{steps} x backward (fwd+bwd - fwd)", steps * (
+                s["forward + backward (1 minibatch)"] - s["forward (1 minibatch)"])),
+            (f"{steps} x Adam", steps * s["Adam (1 step)"]),
+            ("epochs (measured whole)", s["epochs"]), ("update (measured whole)", total)]
+    print(f"\n{rec['config']} {rec['method']}: {rec['num_envs']} envs x {rec['rollout_len']}, "
+          f"{steps} gradient steps; {rec['agent_steps_per_s']:,.0f} agent-steps/s")
+    print("| part | ms | share of the update |")
+    print("|---|---|---|")
+    for label, sec in rows:
+        print(f"| {label} | {sec * 1e3:.1f} | {100 * sec / total:.0f}% |")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=list(CONFIGS))
+    p.add_argument("--method", default="ja", choices=("ippo", "attention", "ja"))
+    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--json", default=str(RESULTS))
+    args = p.parse_args()
+    load = os.getloadavg()[0]
+    records = [profile(c, args.method, args.repeats) for c in args.configs]
+    ceiling = matmul_gflops()
+    for rec in records:
+        print_table(rec)
+    print(f"\nfp32 matmul ceiling here: {ceiling:.0f} GFLOP/s; load {load:.1f} before, "
+          f"{os.getloadavg()[0]:.1f} after")
+    Path(args.json).write_text(json.dumps({"records": records, "matmul_gflops": ceiling,
+                                           "load_before": load, "machine": machine()},
+                                          indent=1))
+
+
+if __name__ == "__main__":
+    main()
