@@ -14,3 +14,11 @@ os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1.0")
 jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
 jax.config.update("jax_persistent_cache_min_compile_time_secs",
                   float(os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"]))
+
+# Most tests compile more than they run: XLA's LLVM backend at -O0 compiles about twice as
+# fast (for the workers and, through the environment, the CLI subprocesses). The learning tests
+# compile their training chunk at full optimisation (tests/full_opt.py). JAXJA_TEST_OPT=full
+# runs the whole suite as users run it.
+if os.environ.get("JAXJA_TEST_OPT") != "full":
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "")
+                               + " --xla_backend_optimization_level=0").strip()

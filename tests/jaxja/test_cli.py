@@ -7,6 +7,9 @@ import pytest
 
 from jaxja.cli import main
 
+# Its module-scoped fixture is costly: keep the module on one xdist worker (--dist loadgroup).
+pytestmark = pytest.mark.xdist_group("test_cli")
+
 TINY = ["--preset", "tiny", "--no-progress", "--total-steps", "256"]
 
 

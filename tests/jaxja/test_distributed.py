@@ -30,7 +30,6 @@ def launch(out, *extra, per_process=None, timeout=420):
     """`jaxja train` as 2 processes on this machine; [(returncode, stdout, stderr)]."""
     port = _free_port()
     env = {**os.environ, "JAX_PLATFORMS": "cpu"}
-    env.pop("XLA_FLAGS", None)  # one CPU device per process
     procs = []
     for i in range(2):
         flags = FLAGS + ["--out", str(out), "--coordinator", f"127.0.0.1:{port}",

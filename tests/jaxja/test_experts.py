@@ -13,6 +13,9 @@ from jaxja.evaluate_run import load_run
 from jaxja.experts import keep_frozen
 from jaxja.runner import Run
 
+# Its module-scoped fixture is costly: keep the module on one xdist worker (--dist loadgroup).
+pytestmark = pytest.mark.xdist_group("test_experts")
+
 TASKLIST = (("size", 6),)
 
 

@@ -8,6 +8,7 @@ import pytest
 from jaxja.config import preset
 from jaxja.evaluation import random_policy_return
 from jaxja.ppo import make_ppo
+from tests.full_opt import compiled
 
 
 @pytest.mark.slow
@@ -19,7 +20,7 @@ def test_short_run_beats_the_random_policy(method):
     random_return = float(jax.jit(random_policy_return, static_argnums=(0, 2))(
         learner.env, jax.random.PRNGKey(7), 64))
     state = jax.jit(learner.init)(jax.random.PRNGKey(0))
-    chunk = jax.jit(learner.chunk)
+    chunk = compiled(learner.chunk, state)
     returns = []
     for _ in range(cfg.num_chunks):
         state, metrics = chunk(state)

@@ -18,6 +18,7 @@ from jaxja.config import SMALL_NET, preset
 from jaxja.evaluation import make_evaluate
 from jaxja.ppo import make_ppo
 from jaxja_envs import constants as C
+from tests.full_opt import compiled
 
 SEEING = dataclasses.replace(SMALL_NET, image_encoding="onehot", own_cell_channel=True,
                              relative_coords=True, position_scale="grid")
@@ -72,7 +73,7 @@ def train_and_measure(seed: int = 0) -> dict:
     blind = min(blind_walk_length(env, jax.random.PRNGKey(5), f, 256) for f in (0.5, 0.7, 0.8))
     uniform = blind_walk_length(env, jax.random.PRNGKey(6), 1 / 3, 256)
     state = jax.jit(learner.init)(jax.random.PRNGKey(seed))
-    chunk = jax.jit(learner.chunk)
+    chunk = compiled(learner.chunk, state)
     for _ in range(cfg.num_chunks):
         state, metrics = chunk(state)
     meetings, length = float(metrics["eval_meetings"]), float(metrics["eval_length"])

@@ -19,6 +19,10 @@ from jaxja.maddpg import (
 )
 from jaxja.nets.config import NetConfig
 from jaxja_envs import Observation
+from tests.full_opt import compiled
+
+# Its module-scoped fixture is costly: keep the module on one xdist worker (--dist loadgroup).
+pytestmark = pytest.mark.xdist_group("test_maddpg")
 
 LOGITS = jnp.array([[1.0, 0.0, -1.0, 2.0, 0.5], [0.0, 0.0, 0.0, 0.0, 3.0]])
 
@@ -279,7 +283,7 @@ def test_learns_to_collect_berries():
     evaluate = jax.jit(learner.evaluate)
     key = jax.random.PRNGKey(123)
     untrained = float(evaluate(learner.policy_params(state), key)["eval_return"])
-    chunk = jax.jit(learner.chunk)
+    chunk = compiled(learner.chunk, state)
     evals, train = [], []
     for _ in range(LEARN.num_chunks):
         state, m = chunk(state)

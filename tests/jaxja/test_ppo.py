@@ -14,6 +14,9 @@ from jaxja.learner import training_env
 from jaxja.ppo import add_bonus, collect_trajectory, make_ppo, ppo_optimizer, ppo_update
 from jaxja.runner import Run, RunDirError
 
+# Its module-scoped fixture is costly: keep the module on one xdist worker (--dist loadgroup).
+pytestmark = pytest.mark.xdist_group("test_ppo")
+
 
 def tiny(**kw):
     return preset("tiny", **kw)

@@ -19,6 +19,9 @@ from jaxja.cli import main
 from jaxja.config import preset
 from jaxja.runner import NonFiniteLossError, Run
 
+# Its module-scoped fixture is costly: keep the module on one xdist worker (--dist loadgroup).
+pytestmark = pytest.mark.xdist_group("test_reliability")
+
 CFG = preset("tiny", method="attention", total_steps=640)  # 5 chunks of 2 updates
 TINY_FLAGS = ["--preset", "tiny", "--method", "attention", "--total-steps", "640",
               "--no-progress", "--no-attention"]

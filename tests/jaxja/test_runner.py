@@ -18,8 +18,8 @@ def test_non_finite_loss_stops_and_keeps_the_last_good_checkpoint(tmp_path, monk
     def poisoned(config):
         learner = real(config)
 
-        def chunk(state):
-            state, metrics = learner.chunk(state)
+        def chunk(state, hp=None):
+            state, metrics = learner.chunk(state, hp)
             # From the second chunk on, pretend update 3 of it produced a NaN loss.
             bad = jax.numpy.where(state.updates > config.updates_per_chunk,
                                   state.updates - 1, -1)

@@ -13,6 +13,9 @@ from jaxja.study import CLAIMS, measures, reproduce, stats
 from jaxja.study.execute import chunks_done, run_dir, train_runs
 from jaxja.study.matrix import BUDGETS, claim_runs, parse_claims, run_specs
 
+# Its module-scoped fixture is costly: keep the module on one xdist worker (--dist loadgroup).
+pytestmark = pytest.mark.xdist_group("test_study")
+
 
 @pytest.fixture(scope="module")
 def smoke(tmp_path_factory):

@@ -13,6 +13,9 @@ from jaxja.plots import read_metrics
 from jaxja.runner import Run
 from jaxja.sweep import Sweep, parse_grid, program_rows, programs
 
+# Its module-scoped fixture is costly: keep the module on one xdist worker (--dist loadgroup).
+pytestmark = pytest.mark.xdist_group("test_sweep")
+
 
 @pytest.fixture(scope="module")
 def swept(tmp_path_factory):

@@ -1,0 +1,12 @@
+"""The suite compiles with XLA's LLVM backend at -O0 (tests/conftest.py): most tests compile
+more than they run. Tests whose time goes into running (the learning tests) compile their
+training chunk with full optimisation through `compiled`."""
+
+import jax
+
+FULL_OPT = {"xla_backend_optimization_level": 2}  # XLA's default
+
+
+def compiled(fn, *args):
+    """`jax.jit(fn)` compiled for `args` at XLA's full optimisation (whatever XLA_FLAGS say)."""
+    return jax.jit(fn).lower(*args).compile(compiler_options=FULL_OPT)
