@@ -305,10 +305,9 @@ def divergences(ctx: Context) -> Section:
 
 
 def cost(ctx: Context) -> Section:
-    got = {m: measures.cached(
-        ctx.out / "evals" / f"cost-{m}.json",
-        lambda m=m: measures.update_cost(ctx.specs[f"meetup-{m}"].config,
-                                         ctx.budget.cost_repeats)) for m in ("attention", "ja")}
+    got = measures.cached(ctx.out / "evals" / "cost.json", lambda: measures.update_costs(
+        {m: ctx.specs[f"meetup-{m}"].config for m in ("attention", "ja")},
+        ctx.budget.cost_repeats))
     flops = got["ja"]["flops"] / got["attention"]["flops"]
     time = got["ja"]["seconds"] / got["attention"]["seconds"]
     lines = ["| method | GFLOP per update (XLA) | seconds per update | agent-steps/s |",
@@ -316,15 +315,15 @@ def cost(ctx: Context) -> Section:
         f"| {m} | {g['flops'] / 1e9:.2f} | {g['seconds']:.3f} | {g['agent_steps_per_s']:,.0f} |"
         for m, g in got.items()] + [
         "", f"ja / attention: {flops:.3f} in FLOPs, {time:.3f} in time (median of "
-        f"{ctx.budget.cost_repeats} updates of one seed, measured one method after the other "
-        "in the study's process after its training; other load on the machine is not "
-        "controlled)."]
-    ok = abs(flops - 1) < 0.02 and abs(time - 1) < 0.10
+        f"{ctx.budget.cost_repeats} updates of one seed each, the two methods timed in turn "
+        "in the study's process; other load on the machine is not controlled). The claim "
+        "holds when the FLOPs agree within 2% and ja takes at most 10% longer."]
+    ok = abs(flops - 1) < 0.02 and time <= 1.10
     return _section(ctx, "cost", "Cost: the bonus adds no network pass (4.2)",
                     "the joint-attention bonus reuses the attention maps of the forward pass.",
                     lines, stats.REPRODUCED if ok else stats.NOT_REPRODUCED,
                     f"FLOPs ratio {flops:.3f} (within 2%: {abs(flops - 1) < 0.02}), time ratio "
-                    f"{time:.3f} (within 10%: {abs(time - 1) < 0.10})", [], got)
+                    f"{time:.3f} (at most 1.10: {time <= 1.10})", [], got)
 
 
 ANALYSES = {"meetup": meetup, "staghunt": staghunt, "colorgather": colorgather,

@@ -90,26 +90,31 @@ def mutual_attention(run_path: pathlib.Path, episodes: int) -> dict[str, list[fl
     return {"shared_top_cell": np.asarray(shared).tolist(), "jsd": np.asarray(jsd).tolist()}
 
 
-def update_cost(config: TrainConfig, repeats: int) -> dict[str, float]:
-    """FLOPs (XLA's estimate) and median wall time of one training update of one seed."""
+def update_costs(configs: dict[str, TrainConfig], repeats: int) -> dict[str, dict[str, float]]:
+    """FLOPs (XLA's estimate) and median wall time of one training update of one seed, for
+    each config; the updates are timed in turn (one of each per round), so that a change of
+    the machine's load hits every config alike."""
     from jaxja.learner import make_learner, training_env
     from jaxja.ppo import ppo_optimizer, ppo_update
 
-    learner = make_learner(config)
-    env = training_env(learner.env)
-    update = jax.jit(lambda s: ppo_update(env, learner.agents, ppo_optimizer(config),
-                                          config, s)[0])
-    state = jax.jit(learner.init)(jax.random.PRNGKey(0))
-    compiled = update.lower(state).compile()
-    cost = compiled.cost_analysis()
-    cost = cost[0] if isinstance(cost, list) else cost
-    jax.block_until_ready(compiled(state))
-    times = []
+    programs, states, flops, agents = {}, {}, {}, {}
+    times: dict[str, list[float]] = {name: [] for name in configs}
+    for name, config in configs.items():
+        learner = make_learner(config)
+        update = jax.jit(lambda s, lr=learner, c=config: ppo_update(
+            training_env(lr.env), lr.agents, ppo_optimizer(c), c, s)[0])
+        states[name] = jax.jit(learner.init)(jax.random.PRNGKey(0))
+        programs[name] = update.lower(states[name]).compile()
+        cost = programs[name].cost_analysis()
+        flops[name] = float((cost[0] if isinstance(cost, list) else cost).get("flops", np.nan))
+        agents[name] = learner.env.num_agents
+        states[name] = jax.block_until_ready(programs[name](states[name]))  # warm-up
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        state = jax.block_until_ready(compiled(state))
-        times.append(time.perf_counter() - t0)
-    return {"flops": float(cost.get("flops", float("nan"))),
-            "seconds": float(np.median(times)),
-            "agent_steps_per_s": config.steps_per_update * learner.env.num_agents
-            / float(np.median(times))}
+        for name in configs:
+            t0 = time.perf_counter()
+            states[name] = jax.block_until_ready(programs[name](states[name]))
+            times[name].append(time.perf_counter() - t0)
+    return {name: {"flops": flops[name], "seconds": float(np.median(times[name])),
+                   "agent_steps_per_s": config.steps_per_update * agents[name]
+                   / float(np.median(times[name]))}
+            for name, config in configs.items()}
