@@ -35,9 +35,19 @@ from machine import machine  # bench/machine.py (scripts run from bench/)
 from train_throughput import CONFIGS, make_config, matmul_gflops
 
 from jaxja.agents_io import add_time, agent_major
-from jaxja.ppo import (Batch, add_bonus, advantages, collect_trajectory, loss_grads,
-                       make_ppo, ppo_loss, ppo_optimizer, ppo_update, run_epochs,
-                       select_envs)
+from jaxja.ppo import (
+    Batch,
+    add_bonus,
+    advantages,
+    collect_trajectory,
+    loss_grads,
+    make_ppo,
+    ppo_loss,
+    ppo_optimizer,
+    ppo_update,
+    run_epochs,
+    select_envs,
+)
 
 RESULTS = Path(__file__).parent / "results" / "profile_update.json"
 

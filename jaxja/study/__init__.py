@@ -15,7 +15,7 @@ import time
 from tqdm.auto import tqdm
 
 from jaxja.interrupts import RunInterrupted
-from jaxja.study.claims import ANALYSES, Context, Section
+from jaxja.study.claims import ANALYSES, COST_EVAL, Context, Section
 from jaxja.study.execute import check_same_run, run_dir, steps_left, train_runs
 from jaxja.study.matrix import BUDGETS, CLAIMS, RunSpec, claim_runs, parse_claims, run_specs
 from jaxja.study.report import write_report
@@ -95,7 +95,7 @@ _PARTIAL = {"meetup": ("meetup-ja",), "staghunt": ("staghunt-ja",), "divergences
 
 def _measurable(ctx: Context, claim: str) -> bool:
     if claim == "cost":  # measured once, when asked for: it times updates
-        return all((ctx.out / "evals" / f"cost-{m}.json").exists() for m in ("attention", "ja"))
+        return (ctx.out / "evals" / COST_EVAL).exists()
     done = ctx.available(claim)
     if len(done) == len(claim_runs(claim)):
         return True

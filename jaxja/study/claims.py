@@ -304,8 +304,11 @@ def divergences(ctx: Context) -> Section:
                     lines, verdict, why, ["figures/divergences.png"])
 
 
+COST_EVAL = "cost.json"  # under DIR/evals: measured once, when the cost claim is asked for
+
+
 def cost(ctx: Context) -> Section:
-    got = measures.cached(ctx.out / "evals" / "cost.json", lambda: measures.update_costs(
+    got = measures.cached(ctx.out / "evals" / COST_EVAL, lambda: measures.update_costs(
         {m: ctx.specs[f"meetup-{m}"].config for m in ("attention", "ja")},
         ctx.budget.cost_repeats))
     flops = got["ja"]["flops"] / got["attention"]["flops"]
