@@ -35,6 +35,7 @@ class Budget:
     sizes: dict[str, int]  # grid sizes per base env where the preset's do not fit
     cost_repeats: int
     variants: int | None = None  # variants evaluated per env (None: all; smoke: 1)
+    note: str = ""  # what the report says of the budget itself
 
 
 BUDGETS = {
@@ -42,12 +43,20 @@ BUDGETS = {
         meetup=256, maddpg_meetup=256, staghunt=256, maddpg_staghunt=256, colorgather=256,
         divergences=256, expert=256, novices=256), eval_every=dict(meetup=128, other=128),
         generalisation_episodes=2, attention_episodes=2, cost_repeats=2,
-        sizes=dict(ColorGather=6, TaskList=6), variants=1),
+        sizes=dict(ColorGather=6, TaskList=6), variants=1,
+        note="The smoke budget checks the pipeline in minutes: its runs learn nothing and its "
+             "verdicts mean nothing."),
     "cpu": Budget("cpu", "small", seeds=2, steps=dict(
         meetup=491_520, maddpg_meetup=122_880, staghunt=102_400, maddpg_staghunt=40_960,
         colorgather=102_400, divergences=163_840, expert=204_800, novices=102_400),
         eval_every=dict(meetup=40_960, other=20_480), generalisation_episodes=30,
-        attention_episodes=16, cost_repeats=5, sizes=dict(TaskList=8)),
+        attention_episodes=16, cost_repeats=5, sizes=dict(TaskList=8),
+        note="This budget is too small for the claims whose tasks were not learned in it: "
+             "StagHunt's stag, ColorGather above the random policy and a TaskList expert that "
+             "completes its tasks need more steps (expect 1M or more per run, and 5 seeds for "
+             "the comparisons: `--budget paper` on an accelerator, or the cpu budget's runs "
+             "lengthened once an update is faster); 2 seeds tell apart only large differences. "
+             "ColorGather-Cluttered does not fit this budget's 6x6 grid."),
     "paper": Budget("paper", "paper", seeds=5, steps=dict(
         meetup=25_000_000, maddpg_meetup=25_000_000, staghunt=25_000_000,
         maddpg_staghunt=25_000_000, colorgather=25_000_000, divergences=25_000_000,

@@ -71,8 +71,7 @@ def _machine(seconds: float, budget: Budget) -> str:
             "Numbers are mean ± standard deviation over seeds; a comparison holds (>) when "
             "the difference of the means is more than twice its standard error, and is not "
             "told apart (~) otherwise: with few seeds, a weak test." + (
-                " The smoke budget checks the pipeline in minutes: its runs learn nothing and "
-                "its verdicts mean nothing." if budget.name == "smoke" else ""))
+                " " + budget.note if budget.note else ""))
 
 
 def _run_summary(out: pathlib.Path, spec: RunSpec) -> dict[str, Any]:
