@@ -1,6 +1,7 @@
 """Several processes (jax.distributed over gloo on 127.0.0.1, one CPU device each) train one
-run: the same metrics as one process, a resume restored by process 0 and broadcast to the
-others, and clear errors for settings that cannot start or differ between processes."""
+run: the same metrics as one process, fresh and after a resume (restored by process 0 and
+broadcast to the others), and clear errors for settings that cannot start or differ between
+processes."""
 
 import os
 import shutil
@@ -60,16 +61,21 @@ def assert_same_metrics(a, b):
 
 
 @pytest.mark.slow
-def test_two_processes_resume_and_finish_what_one_process_trains(tmp_path):
+def test_two_processes_train_and_resume_what_one_process_trains(tmp_path):
     cfg = preset("tiny", env="Meetup", method="ja")
-    Run(cfg, tmp_path / "one", num_seeds=2, progress=False).train(stop_after=1)
-    shutil.copytree(tmp_path / "one", tmp_path / "two")
-    Run(None, tmp_path / "one", resume=True, progress=False).train()
+    Run(cfg, tmp_path / "one", num_seeds=2, progress=False).train()
 
-    results = launch(tmp_path / "two", "--resume")
+    results = launch(tmp_path / "two")
     for code, _, stderr in results:
         assert code == 0, stderr[-3000:]
     assert "wrote" in results[0][1] and "wrote" not in results[1][1]  # process 0 writes
+    assert_same_metrics(tmp_path / "one", tmp_path / "two")
+
+    # As if stopped after the first chunk: process 0 restores checkpoint 1 and broadcasts it.
+    shutil.rmtree(tmp_path / "two" / "checkpoints" / "2")
+    results = launch(tmp_path / "two", "--resume")
+    for code, _, stderr in results:
+        assert code == 0, stderr[-3000:]
     assert_same_metrics(tmp_path / "one", tmp_path / "two")
     assert sorted(os.listdir(tmp_path / "two" / "checkpoints")) == ["1", "2"]
 
