@@ -49,6 +49,7 @@ import os
 import resource
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -57,7 +58,7 @@ import jax
 import jax.numpy as jnp
 from machine import machine  # bench/machine.py (scripts run from bench/)
 
-from jaxja.config import preset
+from jaxja.config import PRESETS, preset
 
 DEFAULT_JSON = Path(__file__).resolve().parent / "results" / "train_throughput.json"
 METHODS = ("ippo", "attention", "ja", "maddpg")
@@ -66,12 +67,18 @@ PPO_METHODS = ("ippo", "attention", "ja")
 # paper's (32 envs x 128 steps, 4 x 4 minibatches) to stay affordable on 2 cores.
 CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
     "paper": ("paper", dict(num_envs=8, rollout_len=32, num_epochs=4, num_minibatches=2)),
-    "small": ("small", {}),  # the preset as it is: 6x6 Meetup, small net, 32 envs x 32 steps
+    "small": ("small", {}),  # the preset as shipped (on Meetup: 8x8, one-hot inputs, 64 envs)
+    # the small preset as it was at f042a45 (6x6 Meetup, raw inputs, 32 envs x 32 steps): the
+    # generic small settings without the Meetup ones, to compare the same work
+    "small6raw": ("small", dict(PRESETS["small"])),
 }
+# --baseline REV: the config of REV's own bench that does the same work as ours
+BASELINE_CONFIG = {"paper": "paper", "small6raw": "small"}
 QUICK: dict[str, dict[str, Any]] = {
     "paper": dict(num_envs=4, rollout_len=4, num_epochs=1, num_minibatches=2),
     "small": dict(num_envs=8, rollout_len=8, num_epochs=1, num_minibatches=2),
 }
+QUICK["small6raw"] = QUICK["small"]
 MADDPG_UPDATES_PER_CHUNK = 4
 MATMUL_N = 1024
 FLOPS_METHOD = (
@@ -423,9 +430,52 @@ def merge(path: Path, records: list[dict], overwrite: bool) -> list[dict]:
             old = json.loads(path.read_text())
         except (OSError, json.JSONDecodeError):
             old = []
-    ident = lambda r: (r.get("config"), r.get("method"), r.get("seeds"))  # noqa: E731
+    ident = lambda r: (r.get("config"), r.get("method"), r.get("seeds"),  # noqa: E731
+                       r.get("revision"))
     new = {ident(r) for r in records}
     return [r for r in old if ident(r) not in new] + records
+
+
+def baseline_tree(rev: str) -> Path:
+    """REV's files (git archive) in a fresh temporary directory."""
+    repo = Path(__file__).resolve().parent.parent
+    check = subprocess.run(["git", "-C", str(repo), "rev-parse", "--verify", f"{rev}^{{commit}}"],
+                           capture_output=True, text=True)
+    if check.returncode:
+        raise SystemExit(f"--baseline {rev!r}: not a commit of {repo} ({check.stderr.strip()})")
+    tree = Path(tempfile.mkdtemp(prefix=f"jaxja-{rev[:12]}-"))
+    subprocess.run(f"git -C '{repo}' archive {rev} | tar -x -C '{tree}'", shell=True, check=True)
+    return tree
+
+
+def run_baseline(tree: Path, rev: str, config: str, method: str, args: Any) -> list[dict]:
+    """REV's own bench (its code on PYTHONPATH) for the config doing our `config`'s work."""
+    out = tree / "baseline.json"
+    cmd = [sys.executable, str(tree / "bench" / "train_throughput.py"), "--methods", method,
+           "--configs", BASELINE_CONFIG[config], "--seeds", "0", "--repeats", str(args.repeats),
+           "--json", str(out), "--overwrite", "--timeout", str(args.timeout)]
+    if args.quick:
+        cmd.append("--quick")
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    subprocess.run(cmd, cwd=tree, env=env, stdout=subprocess.DEVNULL, timeout=args.timeout + 60)
+    try:
+        records = json.loads(out.read_text())
+    except (OSError, json.JSONDecodeError):
+        records = [{"config": config, "method": method, "seeds": 1, "error": "no records"}]
+    return [{**r, "config": config, "baseline_config": r.get("config"), "revision": rev}
+            for r in records]
+
+
+def print_comparison(pairs: list[tuple[dict, dict]], rev: str) -> None:
+    print(f"\nagainst {rev} (the same work, measured in turn in this run):")
+    print("| config | method | {rev} agent-steps/s | this tree | speed-up |".replace("{rev}", rev))
+    print("|---|---|---|---|---|")
+    for base, ours in pairs:
+        if "error" in base or "error" in ours:
+            print(f"| {ours['config']} | {ours['method']} | failed | | |")
+            continue
+        a, b = base["agent_steps_per_s"], ours["agent_steps_per_s"]
+        print(f"| {ours['config']} | {ours['method']} | {a:,.0f} | {b:,.0f} | {b / a:.2f}x |")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -444,6 +494,10 @@ def main(argv: list[str] | None = None) -> int:
                         "(config, method, seeds) are replaced, others kept")
     p.add_argument("--overwrite", action="store_true", help="start the --json file afresh")
     p.add_argument("--timeout", type=float, default=3600, help="seconds per subprocess")
+    p.add_argument("--baseline", metavar="REV",
+                   help="also time git revision REV's own bench on the same work, in turn with "
+                        f"ours (configs {', '.join(BASELINE_CONFIG)} only), and print the "
+                        "speed-ups")
     p.add_argument("--worker", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
 
@@ -458,6 +512,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.repeats < 1 or args.seeds < 0:
         p.error("--repeats must be >= 1 and --seeds >= 0")
+    if args.baseline and not set(args.configs) <= set(BASELINE_CONFIG):
+        p.error(f"--baseline compares the configs {', '.join(BASELINE_CONFIG)} only; got "
+                f"{' '.join(args.configs)}")
+    tree = baseline_tree(args.baseline) if args.baseline else None
 
     info = machine()
     print(f"jax {info['jax']} on {info['backend']} ({info['device']}), nproc {info['nproc']}, "
@@ -486,11 +544,20 @@ def main(argv: list[str] | None = None) -> int:
 
     records = list(skipped)
     jobs = [{"kind": "single", "config": c, "method": m} for c in args.configs for m in methods]
-    if args.seeds > 1 and "small" in args.configs and "ja" in methods:
-        jobs.append({"kind": "seeds", "config": "small", "method": "ja", "seeds": args.seeds})
+    small = next((c for c in ("small", "small6raw") if c in args.configs), None)
+    if args.seeds > 1 and small and "ja" in methods:
+        jobs.append({"kind": "seeds", "config": small, "method": "ja", "seeds": args.seeds})
+    pairs = []
     for job in jobs:
         spec = {**job, "quick": args.quick, "repeats": args.repeats}
+        if tree is not None and job["kind"] == "single":
+            base = run_baseline(tree, args.baseline, job["config"], job["method"], args)
+            records.extend(base)
+            for r in base:
+                print(f"{args.baseline}: " + row(r), flush=True)
         out = run_worker(spec, args.timeout)
+        if tree is not None and job["kind"] == "single":
+            pairs.append((base[0], out[0]))
         for r in out:
             print(row(r), flush=True)
             if "seed_ratio" in r:
@@ -499,6 +566,8 @@ def main(argv: list[str] | None = None) -> int:
                       f"same process; aim <= {r['seeds']})", flush=True)
         records.extend(out)
 
+    if pairs:
+        print_comparison(pairs, args.baseline)
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(merge(args.json, records, args.overwrite), indent=1) + "\n")
     print(f"wrote {len(records)} records to {args.json}")

@@ -117,13 +117,6 @@ class TrainConfig:
                 f"eval_every={self.eval_every} is shorter than one update "
                 f"(num_envs * rollout_len = {self.steps_per_update} env steps)")
         self.net.validate()
-        net = self.net
-        if self.method == "maddpg" and (net.own_cell_channel or net.relative_coords
-                                        or net.position_scale != "ten"):
-            raise ValueError(
-                "method 'maddpg' reads one image shared by all agents: NetConfig."
-                "own_cell_channel and relative_coords must be False and position_scale 'ten' "
-                "(image_encoding may be 'onehot')")
         env = self.make_env()  # unknown names and bad overrides fail here, before compiling
         self._validate_experts(env.num_agents)
         if self.method in ("attention", "ja") and env.num_agents < 2 and self.method == "ja":
@@ -254,16 +247,11 @@ PRESET_ENVS: dict[str, dict[str, dict[str, Any]]] = {
 
 def preset_settings(name: str, env: str | None = None,
                     method: str | None = None) -> dict[str, Any]:
-    """The settings preset `name` gives for `env` (default: TrainConfig's env) and `method`
-    (MADDPG's shared-image actors keep only the one-hot encoding of the input options)."""
+    """The settings preset `name` gives for `env` (default: TrainConfig's env) and `method`."""
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r}: allowed {', '.join(PRESETS)}")
     env = TrainConfig.env if env is None else env
-    out = {**PRESETS[name], **PRESET_ENVS.get(name, {}).get(env, {})}
-    if method == "maddpg" and "net" in out:
-        out["net"] = dataclasses.replace(out["net"], own_cell_channel=False,
-                                         relative_coords=False, position_scale="ten")
-    return out
+    return {**PRESETS[name], **PRESET_ENVS.get(name, {}).get(env, {})}
 
 
 def preset(name: str, **overrides: Any) -> TrainConfig:

@@ -104,7 +104,8 @@ def gradient_steps_per_update(config: TrainConfig) -> int:
 
 def actor_logits(nets: Nets, params: Any, obs_a: Any) -> jax.Array:
     """Agent-major observations [A, N, ...] -> logits [A, N, n_actions]."""
-    return nets.agents.logits(params, obs_a.image[0], scalar_inputs(obs_a))
+    return nets.agents.logits(params, obs_a.image[0], scalar_inputs(obs_a, nets.agents.cfg),
+                              obs_a.position, obs_a.direction)
 
 
 def critic_q(nets: Nets, params: Any, image: jax.Array, scalars: jax.Array,
@@ -121,8 +122,8 @@ def init_state(nets: Nets, env: Any, config: TrainConfig, key: jax.Array) -> MAD
     k_env, k_actor, k_critic, key = jax.random.split(key, 4)
     obs, env_state = jax.vmap(env.reset)(jax.random.split(k_env, N))
     obs_a = agent_major(obs)
-    image, scal = obs_a.image[0], scalar_inputs(obs_a)  # [N, ...], [A, N, F]
-    actor_params = nets.agents.init(k_actor, image, scal)
+    image, scal = obs_a.image[0], scalar_inputs(obs_a, nets.agents.cfg)  # [N, ...], [A, N, F]
+    actor_params = nets.agents.init(k_actor, image, scal, obs_a.position, obs_a.direction)
     critic_params = jax.vmap(nets.critic.init, in_axes=(0, None, None, None))(
         jax.random.split(k_critic, A), image, scal.swapaxes(0, 1), jnp.zeros((N, A, n_act)))
     example = replay.make_transitions(
@@ -180,10 +181,11 @@ def critic_loss(nets: Nets, params: Any, image: jax.Array, scalars: jax.Array,
 
 def actor_loss(nets: Nets, temperature: float, params: Any, critic_params: Any, i: jax.Array,
                key: jax.Array, image: jax.Array, scalars: jax.Array,
-               actions: jax.Array) -> jax.Array:
+               actions: jax.Array, obs: Any) -> jax.Array:
     """Agent i's loss: its relaxed action replaces its buffer action in its critic."""
     num_agents = actions.shape[1]
-    logits = nets.agents.model.apply(params, image, scalars[:, i])
+    logits = nets.agents.model.apply(params, image, scalars[:, i], obs.position[:, i],
+                                     obs.direction[:, i])
     relaxed = gumbel_softmax(key, logits, temperature)  # [B, n]
     mine = (jnp.arange(num_agents) == i)[None, :, None]
     q = nets.critic.apply(critic_params, image, scalars,
@@ -194,9 +196,11 @@ def actor_loss(nets: Nets, temperature: float, params: Any, critic_params: Any, 
 def targets_of(nets: Nets, config: TrainConfig, st: MADDPGState, batch: replay.Transition,
                key: jax.Array) -> jax.Array:
     """y [A, B] from the target actors' hard samples on s' and the target critics."""
-    next_image, next_scal = batch.next_obs.image, scalar_inputs(batch.next_obs)  # [B, A, F]
+    nxt = batch.next_obs
+    next_image, next_scal = nxt.image, scalar_inputs(nxt, nets.agents.cfg)  # [B, A, F]
     next_logits = nets.agents.logits(st.target_actor_params, next_image,
-                                     next_scal.swapaxes(0, 1))  # [A, B, n]
+                                     next_scal.swapaxes(0, 1), nxt.position.swapaxes(0, 1),
+                                     nxt.direction.swapaxes(0, 1))  # [A, B, n]
     next_actions = gumbel_softmax(key, next_logits, config.maddpg_gumbel_temperature)
     next_q = critic_q(nets, st.target_critic_params, next_image, next_scal,
                       next_actions.swapaxes(0, 1))
@@ -216,7 +220,7 @@ def train_step(nets: Nets, config: TrainConfig, st: MADDPGState, buffer: replay.
     k_sample, k_next, k_actor = jax.random.split(key, 3)
     batch = replay.sample(buffer, k_sample, config.maddpg_batch_size)
     A, temp, tau = st.obs.direction.shape[1], config.maddpg_gumbel_temperature, config.maddpg_tau
-    image, scal = batch.obs.image, scalar_inputs(batch.obs)  # [B, A, F]
+    image, scal = batch.obs.image, scalar_inputs(batch.obs, nets.agents.cfg)  # [B, A, F]
     actions = jax.nn.one_hot(batch.actions, config.net.num_actions)  # [B, A, n]
     y = targets_of(nets, config, st, batch, k_next)
     critic_grad = jax.vmap(jax.value_and_grad(functools.partial(critic_loss, nets), has_aux=True),
@@ -224,9 +228,9 @@ def train_step(nets: Nets, config: TrainConfig, st: MADDPGState, buffer: replay.
     (c_loss, q), c_grads = critic_grad(st.critic_params, image, scal, actions, y)
     critic_params, c_opt = apply_grads(nets.tx, st.critic_params, c_grads, st.critic_opt_state)
     actor_grad = jax.vmap(jax.value_and_grad(functools.partial(actor_loss, nets, temp)),
-                          in_axes=(0, 0, 0, 0, None, None, None))
+                          in_axes=(0, 0, 0, 0, None, None, None, None))
     a_loss, a_grads = actor_grad(st.actor_params, critic_params, jnp.arange(A),
-                                 jax.random.split(k_actor, A), image, scal, actions)
+                                 jax.random.split(k_actor, A), image, scal, actions, batch.obs)
     actor_params, a_opt = apply_grads(nets.tx, st.actor_params, a_grads, st.actor_opt_state)
     st = st._replace(
         actor_params=actor_params, critic_params=critic_params,

@@ -15,6 +15,16 @@ from jaxja.nets.agents import scalar_inputs
 from jaxja.nets.feedforward import Actor
 
 
+def one_image(obs: Any) -> tuple[Any, Any]:
+    """(obs with agent 0's image only, its vmap in_axes): every agent sees the same image
+    (the environment contract, `jaxja_envs.Observation`), so the agents' vmap leaves it
+    unbatched and the networks' first layer reads it once for all agents."""
+    if not hasattr(obs, "_replace") or getattr(obs, "image", None) is None:
+        return obs, 0
+    axes = obs._replace(**{name: 0 for name in obs._fields})._replace(image=None)
+    return obs._replace(image=obs.image[0]), axes
+
+
 class Agents:
     """A agents, each with its own parameters, applied as one batched call."""
 
@@ -41,15 +51,17 @@ class Agents:
         """obs_seq fields [A, T, N, ...], starts [T, N] (shared by all agents).
         Returns carry, logits [A, T, N, n_actions], values [A, T, N], maps [A, T, N, H, W]
         (head-mean attention) or None."""
-        carry, (logits, values, att) = jax.vmap(self.model.apply, in_axes=(0, 0, 0, None))(
-            params, carry, obs_seq, starts)
+        obs_seq, obs_axes = one_image(obs_seq)
+        carry, (logits, values, att) = jax.vmap(
+            self.model.apply, in_axes=(0, 0, obs_axes, None))(params, carry, obs_seq, starts)
         maps = None if att is None else mean_attention(att)
         return carry, logits, values, maps
 
     def value(self, params: Any, carry: Any, obs_seq: Any, starts: jax.Array) -> jax.Array:
+        obs_seq, obs_axes = one_image(obs_seq)
         return jax.vmap(
             lambda p, c, o, s: self.model.apply(p, c, o, s, method=self.model.value),
-            in_axes=(0, 0, 0, None))(params, carry, obs_seq, starts)
+            in_axes=(0, 0, obs_axes, None))(params, carry, obs_seq, starts)
 
     @staticmethod
     def sample(key: jax.Array, logits: jax.Array) -> tuple[jax.Array, jax.Array]:
@@ -74,19 +86,27 @@ class FeedForwardAgents:
         self.model = Actor(net_cfg)
         self.num_agents = num_agents
 
-    def init(self, key: jax.Array, image: jax.Array, scalars: jax.Array) -> Any:
-        """image [B, H, W, 3], scalars [A, B, F] -> parameters stacked over agents."""
+    def init(self, key: jax.Array, image: jax.Array, scalars: jax.Array,
+             position: jax.Array | None = None, direction: jax.Array | None = None) -> Any:
+        """image [B, H, W, 3], scalars [A, B, F] (position [A, B, 2], direction [A, B]) ->
+        parameters stacked over agents."""
         keys = jax.random.split(key, self.num_agents)
-        return jax.vmap(self.model.init, in_axes=(0, None, 0))(keys, image, scalars)
+        return jax.vmap(self.model.init, in_axes=(0, None, 0, 0, 0))(
+            keys, image, scalars, position, direction)
 
-    def logits(self, params: Any, image: jax.Array, scalars: jax.Array) -> jax.Array:
-        """image [B, H, W, 3] (shared), scalars [A, B, F] -> logits [A, B, n_actions]."""
-        return jax.vmap(self.model.apply, in_axes=(0, None, 0))(params, image, scalars)
+    def logits(self, params: Any, image: jax.Array, scalars: jax.Array,
+               position: jax.Array | None = None,
+               direction: jax.Array | None = None) -> jax.Array:
+        """image [B, H, W, 3] (shared), scalars [A, B, F] (position [A, B, 2], direction
+        [A, B]: read for NetConfig's per-agent channels) -> logits [A, B, n_actions]."""
+        return jax.vmap(self.model.apply, in_axes=(0, None, 0, 0, 0))(
+            params, image, scalars, position, direction)
 
     def initial_carry(self, batch: int) -> tuple:
         return ()
 
     def act_greedy(self, params: Any, carry: Any, obs_a: Any, starts: jax.Array):
         """obs_a agent-major [A, N, ...] -> ((), actions int32[A, N], None)."""
-        logits = self.logits(params, obs_a.image[0], scalar_inputs(obs_a))
+        logits = self.logits(params, obs_a.image[0], scalar_inputs(obs_a, self.cfg),
+                             obs_a.position, obs_a.direction)
         return carry, jnp.argmax(logits, -1).astype(jnp.int32), None

@@ -31,7 +31,7 @@ from jaxja.experts import Experts, keep_frozen, load_experts, put_experts
 from jaxja.gae import gae
 from jaxja.hparams import HParams, bonus_beta_max, with_hparams
 from jaxja.learner import Learner, Metrics, make_optimizer, run_chunk, training_env
-from jaxja.policy import Agents
+from jaxja.policy import Agents, one_image
 
 
 class PPOState(NamedTuple):
@@ -195,7 +195,9 @@ def loss_grads(model: Any, config: TrainConfig, params: Any,
                batch: Batch) -> tuple[Any, Metrics]:
     """Every agent's gradient of `ppo_loss` (stacked params, batch fields [A, ...])."""
     grad = jax.grad(functools.partial(ppo_loss, model, config), has_aux=True)
-    return jax.vmap(grad, in_axes=(0, _AGENT_AXES))(params, batch)
+    obs, obs_axes = one_image(batch.obs)
+    return jax.vmap(grad, in_axes=(0, _AGENT_AXES._replace(obs=obs_axes)))(
+        params, batch._replace(obs=obs))
 
 
 def select_envs(batch: Batch, idx: jax.Array) -> Batch:

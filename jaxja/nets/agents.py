@@ -27,7 +27,7 @@ import jax.numpy as jnp
 
 from jaxja.nets.config import NetConfig
 from jaxja.nets.conv import Conv3x3
-from jaxja.nets.inputs import encode_image, position_scale
+from jaxja.nets.inputs import agent_patches, position_scale, shared_channels
 from jaxja.nets.spatial_basis import spatial_basis
 
 LSTMState = tuple[jax.Array, jax.Array]  # (c, h), each [B, lstm_size]
@@ -60,13 +60,18 @@ def scalar_inputs(obs: Any, cfg: NetConfig | None = None) -> jax.Array:
     return jnp.concatenate(parts, axis=-1)
 
 
-def _image(obs: Any, cfg: NetConfig) -> jax.Array:
+def _image(obs: Any, cfg: NetConfig) -> tuple[jax.Array, jax.Array | None]:
+    """(the channels every agent sees alike [T, B, H, W, c], the 3x3 patches of the agent's
+    own channels [T, B, H, W, 9k] or None): kept apart so that the conv of the first is
+    shared by all agents (`Conv3x3`)."""
     image = _field(obs, "image")
     if image is None or image.ndim != 5:
         shape = None if image is None else tuple(image.shape)
         raise ValueError(f"obs image must be [T, B, H, W, C], got {shape}")
     # raw MiniGrid codes scaled by 1/10 as in the original, unless NetConfig asks otherwise
-    return encode_image(cfg, image, _field(obs, "position"), _field(obs, "direction"))
+    own = agent_patches(cfg, image.shape[-3:-1], _field(obs, "position"),
+                        _field(obs, "direction"))
+    return shared_channels(cfg, image), own
 
 
 def _reset(state: LSTMState, start: jax.Array) -> LSTMState:
@@ -175,9 +180,9 @@ class _AttentionTower(nn.Module):
         self, state: LSTMState, obs: Any, starts: jax.Array
     ) -> tuple[LSTMState, jax.Array, jax.Array]:
         cfg = self.cfg
-        image = _image(obs, cfg)
+        image, own = _image(obs, cfg)
         t, b, hgt, wid = image.shape[:4]
-        feats = nn.relu(Conv3x3(cfg.conv_filters, cfg.conv_impl, name="conv")(image))
+        feats = nn.relu(Conv3x3(cfg.conv_filters, cfg.conv_impl, name="conv")(image, own))
         basis = jnp.asarray(spatial_basis(hgt, wid, cfg.basis_depth))
 
         def heads_first(x: jax.Array) -> jax.Array:  # [T,B,H,W,m*d] -> [T,B,m,H*W,d]
@@ -206,9 +211,9 @@ class _ConvLSTMTower(nn.Module):
         self, state: LSTMState, obs: Any, starts: jax.Array
     ) -> tuple[LSTMState, jax.Array, None]:
         cfg = self.cfg
-        image = _image(obs, cfg)
+        image, own = _image(obs, cfg)
         t, b = image.shape[:2]
-        feats = nn.relu(Conv3x3(cfg.conv_filters, cfg.conv_impl, name="conv")(image))
+        feats = nn.relu(Conv3x3(cfg.conv_filters, cfg.conv_impl, name="conv")(image, own))
         feats = feats.reshape(t, b, -1)
         emb = nn.relu(nn.Dense(cfg.attention_dim, kernel_init=_HIDDEN_INIT, name="embed")(feats))
         scalars = nn.Dense(cfg.scalar_fc, name="scalar_fc")(scalar_inputs(obs, cfg))

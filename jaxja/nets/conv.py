@@ -63,7 +63,14 @@ def conv3x3_same(
 
 
 class Conv3x3(nn.Module):
-    """3x3 'same' conv layer owning its kernel [3, 3, Cin, features] and bias [features]."""
+    """3x3 'same' conv layer owning its kernel [3, 3, Cin, features] and bias [features].
+
+    Called as `conv(x)`, or as `conv(x, more)` with `more` the 3x3 patches [..., H, W, 9 * k]
+    of k more channels: the conv of the concatenation [x, more's channels] (the kernel's first
+    channels read x), as a sum of two parts. Under the learner's vmap over agents, x (the
+    image every agent sees) is then not batched: its patches are made once for all agents
+    and one matmul applies every agent's kernel.
+    """
 
     features: int
     impl: ConvImpl = "patches"
@@ -71,7 +78,12 @@ class Conv3x3(nn.Module):
     bias_init: nn.initializers.Initializer = nn.initializers.zeros_init()
 
     @nn.compact
-    def __call__(self, x: jax.Array) -> jax.Array:
-        kernel = self.param("kernel", self.kernel_init, (3, 3, x.shape[-1], self.features))
+    def __call__(self, x: jax.Array, more: jax.Array | None = None) -> jax.Array:
+        cx = x.shape[-1]
+        cin = cx + (0 if more is None else more.shape[-1] // 9)
+        kernel = self.param("kernel", self.kernel_init, (3, 3, cin, self.features))
         bias = self.param("bias", self.bias_init, (self.features,))
-        return conv3x3_same(x, kernel, bias, impl=self.impl)
+        if more is None:
+            return conv3x3_same(x, kernel, bias, impl=self.impl)
+        y = conv3x3_same(x, kernel[:, :, :cx], impl=self.impl)
+        return y + (more @ kernel[:, :, cx:].reshape(-1, self.features) + bias)

@@ -6,7 +6,8 @@ scalar inputs; then the fc_sizes layers (ReLU) and a linear output. Inputs have 
 batch dims: `image` uint8 [..., H, W, 3] (raw MiniGrid codes, scaled by 1/10 as elsewhere),
 `scalars` float32 [..., F] from `scalar_inputs`.
 
-* `Actor`: logits [..., num_actions] from the shared image and the agent's own scalars.
+* `Actor`: logits [..., num_actions] from the shared image and the agent's own scalars (and,
+  for NetConfig's per-agent channels, its position and direction).
 * `CentralCritic`: Q [...] from the shared image, every agent's scalars [..., A, F] and every
   agent's action vector [..., A, num_actions] (one-hot or relaxed).
 """
@@ -20,22 +21,27 @@ import jax.numpy as jnp
 from jaxja.nets.agents import _HIDDEN_INIT, _POLICY_INIT, _VALUE_INIT, _Head
 from jaxja.nets.config import NetConfig
 from jaxja.nets.conv import Conv3x3
-from jaxja.nets.inputs import encode_image
+from jaxja.nets.inputs import agent_patches, shared_channels
 
 
 class _ImageTorso(nn.Module):
-    """conv 3x3, ReLU, flatten, Dense + ReLU: [..., H, W, 3] -> [..., num_heads * head_dim]."""
+    """conv 3x3, ReLU, flatten, Dense + ReLU: [..., H, W, 3] -> [..., num_heads * head_dim].
+
+    With the agent's position [..., 2] and direction [...], the per-agent input channels of
+    NetConfig (own cell, relative coordinates) are added to the shared image's."""
 
     cfg: NetConfig
 
     @nn.compact
-    def __call__(self, image: jax.Array) -> jax.Array:
+    def __call__(self, image: jax.Array, position: jax.Array | None = None,
+                 direction: jax.Array | None = None) -> jax.Array:
         cfg = self.cfg
-        # raw codes / 10 (default) or one-hot cells (NetConfig.image_encoding); the image is
-        # shared by all agents here, so the per-agent channels are not available
-        x = encode_image(cfg, image)
+        # raw codes / 10 (default) or one-hot cells (NetConfig.image_encoding)
+        x = shared_channels(cfg, image)
+        own = None if position is None else agent_patches(cfg, image.shape[-3:-1], position,
+                                                          direction)
         lead = x.shape[:-3]
-        feats = nn.relu(Conv3x3(cfg.conv_filters, cfg.conv_impl, name="conv")(x))
+        feats = nn.relu(Conv3x3(cfg.conv_filters, cfg.conv_impl, name="conv")(x, own))
         feats = feats.reshape(lead + (-1,))
         return nn.relu(nn.Dense(cfg.attention_dim, kernel_init=_HIDDEN_INIT, name="embed")(feats))
 
@@ -44,9 +50,10 @@ class Actor(nn.Module):
     cfg: NetConfig
 
     @nn.compact
-    def __call__(self, image: jax.Array, scalars: jax.Array) -> jax.Array:
+    def __call__(self, image: jax.Array, scalars: jax.Array, position: jax.Array | None = None,
+                 direction: jax.Array | None = None) -> jax.Array:
         cfg = self.cfg
-        emb = _ImageTorso(cfg, name="torso")(image)
+        emb = _ImageTorso(cfg, name="torso")(image, position, direction)
         s = nn.Dense(cfg.scalar_fc, name="scalar_fc")(scalars)
         return _Head(cfg, cfg.num_actions, _POLICY_INIT, name="head")(
             jnp.concatenate([emb, s], axis=-1))

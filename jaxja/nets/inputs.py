@@ -31,8 +31,12 @@ NUM_STATES = 4  # door: open 0, closed 1, locked 2; agent: its direction 0-3
 
 def image_channels(cfg: Any) -> int:
     """How many channels `encode_image` returns."""
-    n = 3 if cfg.image_encoding == "raw" else C.NUM_TYPES + C.NUM_COLORS + NUM_STATES
-    return n + int(cfg.own_cell_channel) + 2 * int(cfg.relative_coords)
+    return shared_image_channels(cfg) + int(cfg.own_cell_channel) + 2 * int(cfg.relative_coords)
+
+
+def shared_image_channels(cfg: Any) -> int:
+    """How many channels `shared_channels` returns."""
+    return 3 if cfg.image_encoding == "raw" else C.NUM_TYPES + C.NUM_COLORS + NUM_STATES
 
 
 def _needs_agent(cfg: Any) -> bool:
@@ -42,36 +46,73 @@ def _needs_agent(cfg: Any) -> bool:
 def encode_image(cfg: Any, image: jax.Array, position: jax.Array | None = None,
                  direction: jax.Array | None = None) -> jax.Array:
     """uint8 [..., H, W, 3] (+ position int [..., 2] as (x, y), direction int [...]) ->
-    float32 [..., H, W, image_channels(cfg)]."""
+    float32 [..., H, W, image_channels(cfg)]: `shared_channels` then `agent_channels`."""
+    shared = shared_channels(cfg, image)
+    own = agent_channels(cfg, image.shape[-3:-1], position, direction)
+    return shared if own is None else jnp.concatenate(
+        [shared, jnp.broadcast_to(own, shared.shape[:-1] + own.shape[-1:])], axis=-1)
+
+
+def shared_channels(cfg: Any, image: jax.Array) -> jax.Array:
+    """The channels that are the same for every agent: uint8 [..., H, W, 3] -> float32
+    [..., H, W, 3 (raw) or 21 (onehot)]."""
     image = jnp.asarray(image)
     if cfg.image_encoding == "raw":
-        parts = [image.astype(jnp.float32) / 10.0]
-    else:
-        parts = [jax.nn.one_hot(image[..., 0], C.NUM_TYPES, dtype=jnp.float32),
-                 jax.nn.one_hot(image[..., 1], C.NUM_COLORS, dtype=jnp.float32),
-                 jax.nn.one_hot(image[..., 2], NUM_STATES, dtype=jnp.float32)]
-    if _needs_agent(cfg):
-        if position is None or direction is None:
-            raise ValueError("own_cell_channel and relative_coords need the observation's "
-                             "position and direction")
-        hgt, wid = image.shape[-3], image.shape[-2]
-        pos = jnp.asarray(position, jnp.int32)
-        ax = pos[..., 0][..., None, None]  # [..., 1, 1]
-        ay = pos[..., 1][..., None, None]
-        xs = jnp.arange(wid, dtype=jnp.int32)[None, :]
-        ys = jnp.arange(hgt, dtype=jnp.int32)[:, None]
-        rx, ry = xs - ax, ys - ay  # [..., H, W]
-        if cfg.own_cell_channel:
-            parts.append(((rx == 0) & (ry == 0)).astype(jnp.float32)[..., None])
-        if cfg.relative_coords:
-            d = jnp.asarray(direction, jnp.int32)[..., None, None]
-            dx = jnp.where(d == 0, 1, jnp.where(d == 2, -1, 0))
-            dy = jnp.where(d == 1, 1, jnp.where(d == 3, -1, 0))
-            ahead = rx * dx + ry * dy
-            right = -rx * dy + ry * dx  # turning right from (dx, dy) faces (-dy, dx)
-            scale = 1.0 / max(hgt, wid)
-            parts.append(jnp.stack([ahead, right], -1).astype(jnp.float32) * scale)
-    return jnp.concatenate(parts, axis=-1) if len(parts) > 1 else parts[0]
+        return image.astype(jnp.float32) / 10.0
+    return jnp.concatenate([jax.nn.one_hot(image[..., 0], C.NUM_TYPES, dtype=jnp.float32),
+                            jax.nn.one_hot(image[..., 1], C.NUM_COLORS, dtype=jnp.float32),
+                            jax.nn.one_hot(image[..., 2], NUM_STATES, dtype=jnp.float32)],
+                           axis=-1)
+
+
+def agent_channels(cfg: Any, grid: tuple[int, int], position: jax.Array | None,
+                   direction: jax.Array | None) -> jax.Array | None:
+    """The channels that depend on the agent (own cell, relative coordinates) for a grid
+    (H, W): float32 [..., H, W, k], or None when the config asks for none."""
+    return _agent_features(cfg, grid, position, direction, jnp.zeros((1,), jnp.int32),
+                           jnp.zeros((1,), jnp.int32))
+
+
+def agent_patches(cfg: Any, grid: tuple[int, int], position: jax.Array | None,
+                  direction: jax.Array | None) -> jax.Array | None:
+    """`patches3x3` of `agent_channels`, [..., H, W, 9 * k] in its channel order, made in
+    one elementwise pass (no padded copies): the agent's channels at each cell's 9
+    neighbours, zero outside the grid."""
+    offsets = jnp.array([-1, 0, 1], jnp.int32)
+    return _agent_features(cfg, grid, position, direction, jnp.repeat(offsets, 3),
+                           jnp.tile(offsets, 3))
+
+
+def _agent_features(cfg: Any, grid: tuple[int, int], position: jax.Array | None,
+                    direction: jax.Array | None, off_y: jax.Array,
+                    off_x: jax.Array) -> jax.Array | None:
+    """The agent's channels read at cell + (off_y, off_x) for each of the O offsets:
+    [..., H, W, O * k] (offset-major), zero where the neighbour is outside the grid."""
+    if not _needs_agent(cfg):
+        return None
+    if position is None or direction is None:
+        raise ValueError("own_cell_channel and relative_coords need the observation's "
+                         "position and direction")
+    hgt, wid = grid
+    pos = jnp.asarray(position, jnp.int32)
+    ax = pos[..., 0][..., None, None, None]  # [..., 1, 1, 1]
+    ay = pos[..., 1][..., None, None, None]
+    qx = jnp.arange(wid, dtype=jnp.int32)[None, :, None] + off_x  # [1, W, O]
+    qy = jnp.arange(hgt, dtype=jnp.int32)[:, None, None] + off_y  # [H, 1, O]
+    inside = ((qx >= 0) & (qx < wid) & (qy >= 0) & (qy < hgt)).astype(jnp.float32)
+    rx, ry = qx - ax, qy - ay  # [..., H, W, O]
+    parts = []
+    if cfg.own_cell_channel:
+        parts.append(((rx == 0) & (ry == 0)).astype(jnp.float32))
+    if cfg.relative_coords:
+        d = jnp.asarray(direction, jnp.int32)[..., None, None, None]
+        dx = jnp.where(d == 0, 1, jnp.where(d == 2, -1, 0))
+        dy = jnp.where(d == 1, 1, jnp.where(d == 3, -1, 0))
+        scale = inside / max(hgt, wid)
+        parts.append((rx * dx + ry * dy) * scale)  # ahead
+        parts.append((-rx * dy + ry * dx) * scale)  # right: turning right from (dx, dy)
+    x = jnp.stack(parts, axis=-1)  # [..., H, W, O, k]
+    return x.reshape(x.shape[:-2] + (-1,))
 
 
 def position_scale(cfg: Any, grid_size: int) -> float:

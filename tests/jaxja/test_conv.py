@@ -2,7 +2,7 @@ import jax
 import numpy as np
 import pytest
 
-from jaxja.nets.conv import Conv3x3, conv3x3_same
+from jaxja.nets.conv import Conv3x3, conv3x3_same, patches3x3
 
 # one compiled program per shape instead of op-by-op dispatch: keeps the tests fast
 _conv = jax.jit(conv3x3_same, static_argnames="impl")
@@ -65,3 +65,18 @@ def test_module_init_is_lecun_normal_and_zero_bias() -> None:
     np.testing.assert_array_equal(params["bias"], 0.0)
     std = float(np.std(params["kernel"]))
     assert 0.8 / 6.0 < std < 1.2 / 6.0  # lecun: std = 1 / sqrt(fan_in = 3 * 3 * 4)
+
+
+@pytest.mark.parametrize("impl", ["patches", "conv"])
+def test_two_part_call_is_the_conv_of_the_concatenation(impl) -> None:
+    # conv(x, patches3x3(more)) == conv(concat(x, more)) with the same kernel and bias
+    rng = np.random.default_rng(5)
+    x = rng.uniform(size=(2, 5, 7, 4)).astype(np.float32)
+    more = rng.uniform(size=(2, 5, 7, 3)).astype(np.float32)
+    layer = Conv3x3(6, impl)
+    both = np.concatenate([x, more], -1)
+    params = jax.tree.map(lambda s: rng.normal(size=s.shape).astype(np.float32),
+                          jax.eval_shape(layer.init, jax.random.key(0), both))
+    whole = layer.apply(params, both)
+    split = layer.apply(params, x, patches3x3(more))
+    np.testing.assert_allclose(split, whole, atol=1e-5, rtol=1e-5)

@@ -108,14 +108,12 @@ def test_cli_net_flag_is_checked_before_compiling(tmp_path, capsys):
     assert rc == 2 and "image_encoding" in capsys.readouterr().err
 
 
-def test_maddpg_keeps_only_the_onehot_option():
+def test_maddpg_takes_every_input_option():
     from jaxja.config import preset
 
     cfg = preset("small", env="Meetup", method="maddpg")
-    assert cfg.net.image_encoding == "onehot" and not cfg.net.relative_coords
+    assert cfg.net == preset("small", env="Meetup").net and cfg.net.relative_coords
     cfg.validate()
-    with pytest.raises(ValueError, match="maddpg"):
-        cfg.replace(net=ALL).validate()
 
 
 def test_feedforward_torso_reads_onehot():
@@ -126,3 +124,23 @@ def test_feedforward_torso_reads_onehot():
     scal = scalar_inputs(obs)  # [A, F]
     params = Actor(cfg).init(jax.random.key(0), obs.image[0], scal[0])
     assert params["params"]["torso"]["conv"]["kernel"].shape[-2] in (21, 9 * 21)
+
+
+def test_feedforward_actor_reads_the_agent_channels():
+    # the actor's conv on the shared image plus the agent's own channels equals the conv of
+    # encode_image's concatenation, with the same parameters
+    from jaxja.nets.conv import conv3x3_same
+    from jaxja.nets.feedforward import Actor
+
+    _, obs = _obs(4)
+    scal = scalar_inputs(obs, ALL)  # [A, F]
+    actor = Actor(ALL)
+    params = actor.init(jax.random.key(0), obs.image[0], scal[0], obs.position[0],
+                        obs.direction[0])
+    conv = params["params"]["torso"]["conv"]
+    assert conv["kernel"].shape[-2] == image_channels(ALL)
+    _, inter = actor.apply(params, obs.image[0], scal[0], obs.position[0], obs.direction[0],
+                           capture_intermediates=True)
+    got = inter["intermediates"]["torso"]["conv"]["__call__"][0]
+    x = encode_image(ALL, obs.image[0], obs.position[0], obs.direction[0])
+    np.testing.assert_allclose(got, conv3x3_same(x, conv["kernel"], conv["bias"]), atol=1e-5)
