@@ -10,7 +10,6 @@ import jax.numpy as jnp
 
 from jaxja import bonus
 from jaxja.agents_io import add_time, agent_major
-from jaxja.nets.agents import scalar_inputs
 from jaxja_envs.rollout import random_policy, rollout
 
 
@@ -23,7 +22,7 @@ def sampled_actions(agents: Any, params: Any, carry: Any, obs_a: Any, starts: ja
         carry, logits, _, maps = agents.apply(params, carry, add_time(obs_a), starts[None])
         logits, maps = logits[:, 0], None if maps is None else maps[:, 0]
     else:
-        logits, maps = agents.logits(params, obs_a.image[0], scalar_inputs(obs_a)), None
+        logits, maps = agents.logits_of(params, obs_a), None
     return carry, jax.random.categorical(key, logits, -1).astype(jnp.int32), maps
 
 

@@ -104,8 +104,7 @@ def gradient_steps_per_update(config: TrainConfig) -> int:
 
 def actor_logits(nets: Nets, params: Any, obs_a: Any) -> jax.Array:
     """Agent-major observations [A, N, ...] -> logits [A, N, n_actions]."""
-    return nets.agents.logits(params, obs_a.image[0], scalar_inputs(obs_a, nets.agents.cfg),
-                              obs_a.position, obs_a.direction)
+    return nets.agents.logits_of(params, obs_a)
 
 
 def critic_q(nets: Nets, params: Any, image: jax.Array, scalars: jax.Array,

@@ -102,11 +102,15 @@ class FeedForwardAgents:
         return jax.vmap(self.model.apply, in_axes=(0, None, 0, 0, 0))(
             params, image, scalars, position, direction)
 
+    def logits_of(self, params: Any, obs_a: Any) -> jax.Array:
+        """Agent-major observations [A, N, ...] -> logits [A, N, n_actions]."""
+        return self.logits(params, obs_a.image[0], scalar_inputs(obs_a, self.cfg),
+                           obs_a.position, obs_a.direction)
+
     def initial_carry(self, batch: int) -> tuple:
         return ()
 
     def act_greedy(self, params: Any, carry: Any, obs_a: Any, starts: jax.Array):
         """obs_a agent-major [A, N, ...] -> ((), actions int32[A, N], None)."""
-        logits = self.logits(params, obs_a.image[0], scalar_inputs(obs_a, self.cfg),
-                             obs_a.position, obs_a.direction)
+        logits = self.logits_of(params, obs_a)
         return carry, jnp.argmax(logits, -1).astype(jnp.int32), None

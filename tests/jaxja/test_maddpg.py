@@ -1,6 +1,7 @@
 """MADDPG: the formulas against NumPy, the replay buffer, learning, determinism and resume."""
 
 import csv
+import dataclasses
 
 import chex
 import jax
@@ -206,11 +207,19 @@ TINY = TrainConfig(method="maddpg", env="Meetup", env_overrides=(("size", 5), ("
                    maddpg_train_every=8, maddpg_lr=1e-3)
 
 
-def test_learner_shapes_and_metrics():
-    learner = make_maddpg(TINY)
+SEEING = TINY.replace(net=dataclasses.replace(
+    TINY_NET, image_encoding="onehot", own_cell_channel=True, relative_coords=True,
+    position_scale="grid"))
+
+
+@pytest.mark.parametrize("config", [TINY, SEEING], ids=["raw", "input-options"])
+def test_learner_shapes_and_metrics(config):
+    # regression: with the per-agent input options, the evaluation's sampled actions called
+    # the actors without the agents' positions (a conv kernel shape error)
+    learner = make_maddpg(config)
     state = jax.eval_shape(learner.init, jax.random.PRNGKey(0))
     env = learner.env
-    cap = TINY.maddpg_buffer_episodes * env.max_steps
+    cap = config.maddpg_buffer_episodes * env.max_steps
     assert state.buffer.data.obs.image.shape == (cap, env.height, env.width, 3)
     assert state.buffer.data.next_obs.image.dtype == jnp.uint8
     assert state.buffer.data.actions.shape == (cap, env.num_agents)
