@@ -72,8 +72,10 @@ CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
     # generic small settings without the Meetup ones, to compare the same work
     "small6raw": ("small", dict(PRESETS["small"])),
 }
-# --baseline REV: the config of REV's own bench that does the same work as ours
-BASELINE_CONFIG = {"paper": "paper", "small6raw": "small"}
+# --baseline REV: the config of REV's own bench that does the same work as ours ("small" is
+# REV's small preset as REV shipped it: the same work only from 88c3003's parent on, where the
+# Meetup small preset is already 8x8 with one-hot inputs; at f042a45 compare small6raw)
+BASELINE_CONFIG = {"paper": "paper", "small6raw": "small", "small": "small"}
 QUICK: dict[str, dict[str, Any]] = {
     "paper": dict(num_envs=4, rollout_len=4, num_epochs=1, num_minibatches=2),
     "small": dict(num_envs=8, rollout_len=8, num_epochs=1, num_minibatches=2),

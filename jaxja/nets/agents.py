@@ -150,22 +150,31 @@ class _Head(nn.Module):
 
 
 class _CellDense(nn.Module):
-    """A 1x1 conv (Dense per cell) over concat(features, spatial basis), without the concat.
+    """The parameters of a 1x1 conv (Dense per cell) over concat(features, spatial basis):
+    kernel [C + depth, out] and bias, as nn.Dense on the concatenation would hold them.
 
-    The parameters are those of nn.Dense on the concatenation ([C + depth, out] kernel, bias);
-    the basis part is the same for every image, so it is projected once, not T*B times (~20%
-    faster fwd+bwd on CPU than materialising the concatenation).
+    It returns them instead of applying them, so that keys and values are one matmul.
     """
 
     features: int
 
     @nn.compact
-    def __call__(self, feats: jax.Array, basis: jax.Array) -> jax.Array:
-        nf = feats.shape[-1]
-        shape = (nf + basis.shape[-1], self.features)
+    def __call__(self, num_features: int, depth: int) -> tuple[jax.Array, jax.Array]:
+        shape = (num_features + depth, self.features)
         kernel = self.param("kernel", nn.initializers.lecun_normal(), shape)
         bias = self.param("bias", nn.initializers.zeros_init(), (self.features,))
-        return feats @ kernel[:nf] + (basis @ kernel[nf:] + bias)
+        return kernel, bias
+
+
+def _keys_values(feats: jax.Array, basis: jax.Array, keys: tuple, values: tuple
+                 ) -> tuple[jax.Array, jax.Array]:
+    """Both 1x1 convs in one matmul, without materialising concat(feats, basis): the basis
+    is the same for every image, so its part is projected once, not T*B times."""
+    nf = feats.shape[-1]
+    kernel = jnp.concatenate([keys[0], values[0]], axis=-1)
+    bias = jnp.concatenate([keys[1], values[1]], axis=-1)
+    kv = feats @ kernel[:nf] + (basis @ kernel[nf:] + bias)
+    return kv[..., :keys[0].shape[-1]], kv[..., keys[0].shape[-1]:]
 
 
 class _AttentionTower(nn.Module):
@@ -189,8 +198,11 @@ class _AttentionTower(nn.Module):
             x = x.reshape(t, b, hgt * wid, cfg.num_heads, cfg.head_dim)
             return x.transpose(0, 1, 3, 2, 4)
 
-        keys = heads_first(_CellDense(cfg.attention_dim, name="keys")(feats, basis))
-        values = heads_first(_CellDense(cfg.attention_dim, name="values")(feats, basis))
+        nf, depth = feats.shape[-1], basis.shape[-1]
+        keys, values = _keys_values(feats, basis,
+                                    _CellDense(cfg.attention_dim, name="keys")(nf, depth),
+                                    _CellDense(cfg.attention_dim, name="values")(nf, depth))
+        keys, values = heads_first(keys), heads_first(values)
         scalars = nn.Dense(cfg.scalar_fc, name="scalar_fc")(scalar_inputs(obs, cfg))
         state, (out, weights) = _time_scan(_AttentionStep, cfg.scan_unroll)(cfg, name="core")(
             state, (keys, values, scalars, starts)

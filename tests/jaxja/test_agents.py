@@ -286,22 +286,19 @@ def test_defaults_are_the_papers() -> None:
     assert cfg.conv_impl == "patches"
 
 
-def test_cell_dense_is_a_dense_over_features_and_basis() -> None:
-    from jaxja.nets.agents import _CellDense
+def test_keys_and_values_are_dense_layers_over_features_and_basis() -> None:
+    # one matmul for both, each equal to nn.Dense on concat(features, basis) with its params
+    from jaxja.nets.agents import _CellDense, _keys_values
     from jaxja.nets.spatial_basis import spatial_basis
 
     rng = np.random.default_rng(0)
     feats = jnp.asarray(rng.normal(size=(2, 3, 4, 5, 6)), jnp.float32)
     basis = jnp.asarray(spatial_basis(4, 5, 8))
-    layer = _CellDense(7)
-    params = jax.eval_shape(layer.init, jax.random.key(0), feats, basis)
+    params = _CellDense(7).init(jax.random.key(0), 6, 8)
     assert params["params"]["kernel"].shape == (6 + 8, 7)
-    params = {
-        "params": {
-            "kernel": jnp.asarray(rng.normal(size=(14, 7)), jnp.float32),
-            "bias": jnp.asarray(rng.normal(size=(7,)), jnp.float32),
-        }
-    }
     concat = jnp.concatenate([feats, jnp.broadcast_to(basis, (2, 3, 4, 5, 8))], axis=-1)
-    ref = concat @ params["params"]["kernel"] + params["params"]["bias"]
-    np.testing.assert_allclose(layer.apply(params, feats, basis), ref, atol=1e-5, rtol=1e-5)
+    kernels = [jnp.asarray(rng.normal(size=(14, 7)), jnp.float32) for _ in range(2)]
+    biases = [jnp.asarray(rng.normal(size=(7,)), jnp.float32) for _ in range(2)]
+    keys, values = _keys_values(feats, basis, (kernels[0], biases[0]), (kernels[1], biases[1]))
+    for got, kernel, bias in zip((keys, values), kernels, biases, strict=True):
+        np.testing.assert_allclose(got, concat @ kernel + bias, atol=1e-5, rtol=1e-5)

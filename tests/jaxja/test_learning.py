@@ -7,8 +7,13 @@ import pytest
 
 from jaxja.config import preset
 from jaxja.evaluation import random_policy_return
+from jaxja.hparams import hparams
 from jaxja.ppo import make_ppo
 from tests.full_opt import compiled
+
+# One worker runs the three in turn: attention and ja are then one compiled program (their
+# settings are traced inputs, as in `jaxja train`), the second loaded from the suite's cache.
+pytestmark = pytest.mark.xdist_group("test_learning")
 
 
 @pytest.mark.slow
@@ -20,10 +25,11 @@ def test_short_run_beats_the_random_policy(method):
     random_return = float(jax.jit(random_policy_return, static_argnums=(0, 2))(
         learner.env, jax.random.PRNGKey(7), 64))
     state = jax.jit(learner.init)(jax.random.PRNGKey(0))
-    chunk = compiled(learner.chunk, state)
+    hp = hparams(cfg)
+    chunk = compiled(learner.chunk, state, hp)
     returns = []
     for _ in range(cfg.num_chunks):
-        state, metrics = chunk(state)
+        state, metrics = chunk(state, hp)
         returns.append(float(metrics["train_return"]))
     assert np.isfinite(returns).all()
     # The last chunk's episodes (stochastic policy) against random actions on the same env.
