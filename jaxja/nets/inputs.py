@@ -31,12 +31,8 @@ NUM_STATES = 4  # door: open 0, closed 1, locked 2; agent: its direction 0-3
 
 def image_channels(cfg: Any) -> int:
     """How many channels `encode_image` returns."""
-    return shared_image_channels(cfg) + int(cfg.own_cell_channel) + 2 * int(cfg.relative_coords)
-
-
-def shared_image_channels(cfg: Any) -> int:
-    """How many channels `shared_channels` returns."""
-    return 3 if cfg.image_encoding == "raw" else C.NUM_TYPES + C.NUM_COLORS + NUM_STATES
+    n = 3 if cfg.image_encoding == "raw" else C.NUM_TYPES + C.NUM_COLORS + NUM_STATES
+    return n + int(cfg.own_cell_channel) + 2 * int(cfg.relative_coords)
 
 
 def _needs_agent(cfg: Any) -> bool:
