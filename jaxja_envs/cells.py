@@ -1,7 +1,8 @@
 """Reads and writes of single cells and single agents, in one place so the formulation can be
 chosen by measurement: on XLA:CPU under vmap a gather of one cell costs ~10 ns an env and a
-scatter ~70 ns, while a one-hot compare-and-select costs 130-180 ns (bench/ has the figures);
-for several cells at once (layouts) the select wins over a multi-index scatter.
+scatter ~70 ns, while a one-hot compare-and-select costs 130-180 ns (bench/ has the figures).
+For several cells at once (agents drawn on the image, layouts) a multi-index scatter also won
+inside the env's program, though a one-hot select had measured faster alone.
 """
 
 from typing import Any
@@ -44,11 +45,11 @@ def write(table: jax.Array, index: jax.Array, value: jax.Array) -> jax.Array:
 
 def write_many(table: jax.Array, indices: jax.Array, values: jax.Array,
                keep: jax.Array) -> jax.Array:
-    """Write values[i] at indices[i] where keep[i] (distinct indices), as one select."""
-    match = (indices[:, None] == jnp.arange(table.shape[0])[None, :]) & keep[:, None]  # [n, N]
-    hit = match.any(0)
-    picked = jnp.where(match[..., None], values[:, None, :], 0).sum(0).astype(table.dtype)
-    return jnp.where(hit[:, None], picked, table)
+    """Write values[i] at indices[i] where keep[i] (distinct indices), as one scatter: the
+    writes not kept go out of range and are dropped. (The one-hot select this replaced cost
+    ~55% of a Meetup step at 4096 envs inside the env's program: bench/README.md.)"""
+    target = jnp.where(keep, indices, table.shape[0])
+    return table.at[target].set(jnp.asarray(values, table.dtype), mode="drop")
 
 
 def first_true(mask: jax.Array, n: int) -> jax.Array:
