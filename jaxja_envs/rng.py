@@ -77,6 +77,16 @@ def randint(seed: jax.Array, stream: int | jax.Array, shape: tuple[int, ...],
     return (noise(seed, stream, shape) % jnp.uint32(high)).astype(jnp.int32)
 
 
+def argsort_small(x: jax.Array) -> jax.Array:
+    """Stable argsort of a short vector by ranks from an [n, n] comparison: a sort of a few
+    elements per env was ~9% of a Meetup step at 4096 envs on XLA:CPU."""
+    idx = jnp.arange(x.shape[0])
+    xi, xj = x[:, None], x[None, :]
+    before = (xj < xi) | ((xj == xi) & (idx[None, :] < idx[:, None]))  # j sorts before i
+    rank = before.sum(1)  # rank[i]: element i's place in the sorted order
+    return jnp.where(rank[None, :] == idx[:, None], idx[None, :], 0).sum(1).astype(jnp.int32)
+
+
 def permutation(seed: jax.Array, stream: int, n: int) -> jax.Array:
-    """A uniformly drawn permutation of range(n)."""
-    return jnp.argsort(noise(seed, stream, (n,))).astype(jnp.int32)
+    """A uniformly drawn permutation of range(n) (n is at most 16: agents, landmarks)."""
+    return argsort_small(noise(seed, stream, (n,)))

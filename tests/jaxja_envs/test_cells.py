@@ -1,11 +1,11 @@
-"""cells.py against NumPy: the multi-cell write the observation and the layouts use."""
+"""cells.py and rng.py against NumPy: the multi-cell write and the small argsort the step uses."""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxja_envs import cells
+from jaxja_envs import cells, rng
 
 
 def _reference(table, indices, values, keep):
@@ -38,3 +38,19 @@ def test_write_many_under_vmap_writes_each_env_its_own_cells():
         np.testing.assert_array_equal(
             got[e], _reference(np.zeros((9, 3), np.uint8), np.asarray(indices[e]),
                                np.asarray(values[e]), np.asarray(keep[e])))
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 7, 16])
+def test_argsort_small_is_a_stable_argsort(n):
+    rng_np = np.random.default_rng(n)
+    for _ in range(20):
+        x = rng_np.integers(0, 4, n).astype(np.uint32)  # many ties
+        got = np.asarray(rng.argsort_small(jnp.asarray(x)))
+        np.testing.assert_array_equal(got, np.argsort(x, kind="stable"))
+
+
+def test_permutation_is_the_argsort_of_its_noise():
+    seeds = jnp.arange(500, dtype=jnp.uint32)
+    got = jax.vmap(lambda s: rng.permutation(s, rng.AGENT_ORDER, 3))(seeds)
+    ref = jax.vmap(lambda s: jnp.argsort(rng.noise(s, rng.AGENT_ORDER, (3,))))(seeds)
+    np.testing.assert_array_equal(np.asarray(got), np.asarray(ref))
