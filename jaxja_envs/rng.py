@@ -88,5 +88,5 @@ def argsort_small(x: jax.Array) -> jax.Array:
 
 
 def permutation(seed: jax.Array, stream: int, n: int) -> jax.Array:
-    """A uniformly drawn permutation of range(n) (n is at most 16: agents, landmarks)."""
+    """A uniformly drawn permutation of range(n) (n small: agents, landmarks; n * n work)."""
     return argsort_small(noise(seed, stream, (n,)))
