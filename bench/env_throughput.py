@@ -24,8 +24,8 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from machine import machine  # bench/machine.py (scripts run from bench/)
+from timing import time_program
 
 import jaxja_envs
 from jaxja_envs import AutoReset, make
@@ -86,26 +86,15 @@ def measure(name: str, num_envs: int, steps: int, repeats: int, autoreset: bool,
     env = make(name)
     load = os.getloadavg()[0]
     run, args = build(env, num_envs, steps, autoreset, sampling, consume)
-    t0 = time.perf_counter()
-    compiled = jax.jit(run).lower(*args).compile()
-    compile_s = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    jax.block_until_ready(compiled(*args))
-    first_s = time.perf_counter() - t0
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(compiled(*args))
-        times.append(time.perf_counter() - t0)
-    best = min(times)
+    timing = time_program(run, args, repeats)
+    best = timing["best_s"]
     env_steps = num_envs * steps
     return {
         "env": name, "num_envs": num_envs, "num_agents": env.num_agents,
         "grid": [env.height, env.width], "steps": steps, "autoreset": autoreset,
         "sampling": sampling, "obs_consumed": consume, "repeats": repeats,
         "env_steps_per_s": env_steps / best, "agent_steps_per_s": env_steps * env.num_agents / best,
-        "best_s": best, "median_s": float(np.median(times)), "times_s": times,
-        "compile_s": compile_s, "first_run_s": first_s,
+        **timing,
         "loadavg_1m_before": load, "loadavg_1m_after": os.getloadavg()[0],
         "time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }

@@ -14,14 +14,15 @@ machine, and compare figures of the same session only.
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from machine import machine  # bench/machine.py (scripts run from bench/)
+from timing import time_program
 
 try:
     import navix as nx
@@ -58,26 +59,15 @@ def build(name: str, num_envs: int, steps: int):
 
 def measure(name: str, num_envs: int, steps: int, repeats: int) -> dict:
     run, args = build(name, num_envs, steps)
-    load = np.round(np.array(__import__("os").getloadavg()), 2).tolist()
-    t0 = time.perf_counter()
-    compiled = jax.jit(run).lower(*args).compile()
-    compile_s = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    jax.block_until_ready(compiled(*args))
-    first = time.perf_counter() - t0
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(compiled(*args))
-        times.append(time.perf_counter() - t0)
-    best = min(times)
+    load = round(os.getloadavg()[0], 2)
+    timing = time_program(run, args, repeats)
+    best = timing["best_s"]
     return {"env": f"navix:{name}", "num_envs": num_envs, "num_agents": 1, "steps": steps,
             "autoreset": True, "obs_consumed": True, "sampling": "presampled",
             "env_steps_per_s": num_envs * steps / best, "agent_steps_per_s":
-            num_envs * steps / best, "best_s": best, "median_s": float(np.median(times)),
-            "times_s": times, "compile_s": compile_s, "first_run_s": first,
+            num_envs * steps / best, **timing,
             "navix": nx.__version__ if hasattr(nx, "__version__") else "?",
-            "loadavg_1m_before": load[0], "time": time.strftime("%Y-%m-%dT%H:%M:%S"),
+            "loadavg_1m_before": load, "time": time.strftime("%Y-%m-%dT%H:%M:%S"),
             "machine": machine()}
 
 
