@@ -9,7 +9,8 @@
   `maddpg_gumbel_temperature`; acting samples it (= a sample of softmax(logits)); greedy
   evaluation takes the argmax.
 * Critics: one per agent (`CentralCritic`), fed the shared image once, every agent's scalar
-  inputs and every agent's action vector.
+  inputs, every agent's per-agent image channels (NetConfig's own cell and relative
+  coordinates, when on) and every agent's action vector.
   Critic loss: (Q_i(s, a) - y_i)^2, y_i = r_i + gamma (1 - terminated) Q'_i(s', a'), where a'_j
   is a hard Gumbel-softmax sample of target actor j on s' and a the buffer's one-hot actions.
   Time-outs bootstrap from their final observation (stored as s'); terminations do not.
@@ -108,12 +109,13 @@ def actor_logits(nets: Nets, params: Any, obs_a: Any) -> jax.Array:
 
 
 def critic_q(nets: Nets, params: Any, image: jax.Array, scalars: jax.Array,
-             actions: jax.Array) -> jax.Array:
+             actions: jax.Array, obs: Any) -> jax.Array:
     """Stacked critics [A] on a shared input: image [B, ...], scalars [B, A, F], actions
-    [B, A, n] or per critic [A, B, A, n] (then vmapped too) -> Q [A, B]."""
+    [B, A, n] or per critic [A, B, A, n] (then vmapped too), obs (positions [B, A, 2] and
+    directions [B, A] read) -> Q [A, B]."""
     axis = 0 if actions.ndim == 4 else None
-    return jax.vmap(nets.critic.apply, in_axes=(0, None, None, axis))(
-        params, image, scalars, actions)
+    return jax.vmap(nets.critic.apply, in_axes=(0, None, None, axis, None, None))(
+        params, image, scalars, actions, obs.position, obs.direction)
 
 
 def init_state(nets: Nets, env: Any, config: TrainConfig, key: jax.Array) -> MADDPGState:
@@ -123,8 +125,9 @@ def init_state(nets: Nets, env: Any, config: TrainConfig, key: jax.Array) -> MAD
     obs_a = agent_major(obs)
     image, scal = obs_a.image[0], scalar_inputs(obs_a, nets.agents.cfg)  # [N, ...], [A, N, F]
     actor_params = nets.agents.init(k_actor, image, scal, obs_a.position, obs_a.direction)
-    critic_params = jax.vmap(nets.critic.init, in_axes=(0, None, None, None))(
-        jax.random.split(k_critic, A), image, scal.swapaxes(0, 1), jnp.zeros((N, A, n_act)))
+    critic_params = jax.vmap(nets.critic.init, in_axes=(0, None, None, None, None, None))(
+        jax.random.split(k_critic, A), image, scal.swapaxes(0, 1), jnp.zeros((N, A, n_act)),
+        obs.position, obs.direction)
     example = replay.make_transitions(
         obs, jnp.zeros((N, A), jnp.int32), jnp.zeros((N, A)),
         {"final_obs": obs, "terminated": jnp.zeros((N,), bool)})
@@ -172,9 +175,9 @@ def collect_and_store(nets: Nets, env: Any, config: TrainConfig,
 
 # ----- the losses --------------------------------------------------------------------------------
 def critic_loss(nets: Nets, params: Any, image: jax.Array, scalars: jax.Array,
-                actions: jax.Array, y: jax.Array) -> tuple[jax.Array, jax.Array]:
+                actions: jax.Array, obs: Any, y: jax.Array) -> tuple[jax.Array, jax.Array]:
     """One critic's (Q(s, a) - y)^2 on the buffer's actions; returns (loss, Q)."""
-    q = nets.critic.apply(params, image, scalars, actions)
+    q = nets.critic.apply(params, image, scalars, actions, obs.position, obs.direction)
     return jnp.mean((q - y) ** 2), q
 
 
@@ -188,7 +191,8 @@ def actor_loss(nets: Nets, temperature: float, params: Any, critic_params: Any, 
     relaxed = gumbel_softmax(key, logits, temperature)  # [B, n]
     mine = (jnp.arange(num_agents) == i)[None, :, None]
     q = nets.critic.apply(critic_params, image, scalars,
-                          jnp.where(mine, relaxed[:, None], actions))
+                          jnp.where(mine, relaxed[:, None], actions), obs.position,
+                          obs.direction)
     return -q.mean() + LOGIT_REG * jnp.mean(logits ** 2)
 
 
@@ -202,7 +206,7 @@ def targets_of(nets: Nets, config: TrainConfig, st: MADDPGState, batch: replay.T
                                      nxt.direction.swapaxes(0, 1))  # [A, B, n]
     next_actions = gumbel_softmax(key, next_logits, config.maddpg_gumbel_temperature)
     next_q = critic_q(nets, st.target_critic_params, next_image, next_scal,
-                      next_actions.swapaxes(0, 1))
+                      next_actions.swapaxes(0, 1), nxt)
     return critic_targets(batch.rewards.T, batch.terminated[None], next_q, config.gamma)
 
 
@@ -223,8 +227,8 @@ def train_step(nets: Nets, config: TrainConfig, st: MADDPGState, buffer: replay.
     actions = jax.nn.one_hot(batch.actions, config.net.num_actions)  # [B, A, n]
     y = targets_of(nets, config, st, batch, k_next)
     critic_grad = jax.vmap(jax.value_and_grad(functools.partial(critic_loss, nets), has_aux=True),
-                           in_axes=(0, None, None, None, 0))
-    (c_loss, q), c_grads = critic_grad(st.critic_params, image, scal, actions, y)
+                           in_axes=(0, None, None, None, None, 0))
+    (c_loss, q), c_grads = critic_grad(st.critic_params, image, scal, actions, batch.obs, y)
     critic_params, c_opt = apply_grads(nets.tx, st.critic_params, c_grads, st.critic_opt_state)
     actor_grad = jax.vmap(jax.value_and_grad(functools.partial(actor_loss, nets, temp)),
                           in_axes=(0, 0, 0, 0, None, None, None, None))

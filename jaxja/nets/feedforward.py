@@ -9,7 +9,8 @@ batch dims: `image` uint8 [..., H, W, 3] (raw MiniGrid codes, scaled by 1/10 as 
 * `Actor`: logits [..., num_actions] from the shared image and the agent's own scalars (and,
   for NetConfig's per-agent channels, its position and direction).
 * `CentralCritic`: Q [...] from the shared image, every agent's scalars [..., A, F] and every
-  agent's action vector [..., A, num_actions] (one-hot or relaxed).
+  agent's action vector [..., A, num_actions] (one-hot or relaxed); with NetConfig's per-agent
+  channels, every agent's channels too (MADDPG's critic reads all the agents' observations).
 """
 
 from __future__ import annotations
@@ -21,25 +22,22 @@ import jax.numpy as jnp
 from jaxja.nets.agents import _HIDDEN_INIT, _POLICY_INIT, _VALUE_INIT, _Head
 from jaxja.nets.config import NetConfig
 from jaxja.nets.conv import Conv3x3
-from jaxja.nets.inputs import agent_patches, shared_channels
+from jaxja.nets.inputs import agent_patches, all_agent_patches, shared_channels
 
 
 class _ImageTorso(nn.Module):
     """conv 3x3, ReLU, flatten, Dense + ReLU: [..., H, W, 3] -> [..., num_heads * head_dim].
 
-    With the agent's position [..., 2] and direction [...], the per-agent input channels of
-    NetConfig (own cell, relative coordinates) are added to the shared image's."""
+    `own`: the 3x3 patches of more input channels (one agent's, or every agent's, per-agent
+    channels of NetConfig), added to the shared image's."""
 
     cfg: NetConfig
 
     @nn.compact
-    def __call__(self, image: jax.Array, position: jax.Array | None = None,
-                 direction: jax.Array | None = None) -> jax.Array:
+    def __call__(self, image: jax.Array, own: jax.Array | None = None) -> jax.Array:
         cfg = self.cfg
         # raw codes / 10 (default) or one-hot cells (NetConfig.image_encoding)
         x = shared_channels(cfg, image)
-        own = None if position is None else agent_patches(cfg, image.shape[-3:-1], position,
-                                                          direction)
         lead = x.shape[:-3]
         feats = nn.relu(Conv3x3(cfg.conv_filters, cfg.conv_impl, name="conv")(x, own))
         feats = feats.reshape(lead + (-1,))
@@ -53,7 +51,9 @@ class Actor(nn.Module):
     def __call__(self, image: jax.Array, scalars: jax.Array, position: jax.Array | None = None,
                  direction: jax.Array | None = None) -> jax.Array:
         cfg = self.cfg
-        emb = _ImageTorso(cfg, name="torso")(image, position, direction)
+        own = None if position is None else agent_patches(cfg, image.shape[-3:-1], position,
+                                                          direction)
+        emb = _ImageTorso(cfg, name="torso")(image, own)
         s = nn.Dense(cfg.scalar_fc, name="scalar_fc")(scalars)
         return _Head(cfg, cfg.num_actions, _POLICY_INIT, name="head")(
             jnp.concatenate([emb, s], axis=-1))
@@ -61,16 +61,23 @@ class Actor(nn.Module):
 
 class CentralCritic(nn.Module):
     """The scalars of all A agents go through one Dense(A * scalar_fc); the actions enter the
-    fc layers directly, next to the image and scalar embeddings."""
+    fc layers directly, next to the image and scalar embeddings. With every agent's position
+    [..., A, 2] and direction [..., A], the conv reads every agent's per-agent channels beside
+    the shared image (without them, the critic could relate an agent to the landmarks only
+    through the flattened image)."""
 
     cfg: NetConfig
 
     @nn.compact
-    def __call__(self, image: jax.Array, scalars: jax.Array, actions: jax.Array) -> jax.Array:
+    def __call__(self, image: jax.Array, scalars: jax.Array, actions: jax.Array,
+                 positions: jax.Array | None = None,
+                 directions: jax.Array | None = None) -> jax.Array:
         cfg = self.cfg
         lead = scalars.shape[:-2]
         num_agents = scalars.shape[-2]
-        emb = _ImageTorso(cfg, name="torso")(image)
+        own = None if positions is None else all_agent_patches(cfg, image.shape[-3:-1],
+                                                               positions, directions)
+        emb = _ImageTorso(cfg, name="torso")(image, own)
         s = nn.Dense(num_agents * cfg.scalar_fc, name="scalar_fc")(
             scalars.reshape(lead + (-1,)))
         a = actions.reshape(lead + (-1,)).astype(jnp.float32)

@@ -79,6 +79,18 @@ def agent_patches(cfg: Any, grid: tuple[int, int], position: jax.Array | None,
                            jnp.tile(offsets, 3))
 
 
+def all_agent_patches(cfg: Any, grid: tuple[int, int], positions: jax.Array | None,
+                      directions: jax.Array | None) -> jax.Array | None:
+    """`agent_patches` of every agent, positions [..., A, 2], directions [..., A] ->
+    [..., H, W, 9 * A * k]: offset-major, then agent, then channel (the patches of the
+    agent-major concatenation of their channels)."""
+    p = agent_patches(cfg, grid, positions, directions)  # [..., A, H, W, 9 * k]
+    if p is None:
+        return None
+    p = jnp.moveaxis(p.reshape(p.shape[:-1] + (9, -1)), -5, -2)  # [..., H, W, 9, A, k]
+    return p.reshape(p.shape[:-3] + (-1,))
+
+
 def _agent_features(cfg: Any, grid: tuple[int, int], position: jax.Array | None,
                     direction: jax.Array | None, off_y: jax.Array,
                     off_x: jax.Array) -> jax.Array | None:

@@ -144,3 +144,33 @@ def test_feedforward_actor_reads_the_agent_channels():
     got = inter["intermediates"]["torso"]["conv"]["__call__"][0]
     x = encode_image(ALL, obs.image[0], obs.position[0], obs.direction[0])
     np.testing.assert_allclose(got, conv3x3_same(x, conv["kernel"], conv["bias"]), atol=1e-5)
+
+
+def test_central_critic_reads_every_agents_channels():
+    # the critic's conv equals the conv of the shared channels concatenated with every
+    # agent's own channels (agent-major), with the same parameters: it sees all observations
+    from jaxja.nets.conv import conv3x3_same
+    from jaxja.nets.feedforward import CentralCritic
+    from jaxja.nets.inputs import agent_channels, shared_channels
+
+    _, obs = _obs(5)
+    A = obs.position.shape[0]
+    scal = scalar_inputs(obs, ALL)  # [A, F]
+    actions = jax.nn.one_hot(jnp.arange(A), ALL.num_actions)
+    critic = CentralCritic(ALL)
+    params = critic.init(jax.random.key(0), obs.image[0], scal, actions, obs.position,
+                         obs.direction)
+    conv = params["params"]["torso"]["conv"]
+    assert conv["kernel"].shape[-2] == 21 + A * 3  # own cell, ahead, right per agent
+    _, inter = critic.apply(params, obs.image[0], scal, actions, obs.position, obs.direction,
+                            capture_intermediates=True)
+    got = inter["intermediates"]["torso"]["conv"]["__call__"][0]
+    grid = obs.image.shape[1:3]
+    own = [agent_channels(ALL, grid, obs.position[a], obs.direction[a]) for a in range(A)]
+    x = jnp.concatenate([shared_channels(ALL, obs.image[0])] + own, axis=-1)
+    np.testing.assert_allclose(got, conv3x3_same(x, conv["kernel"], conv["bias"]), atol=1e-5)
+    # and a critic on raw codes with no per-agent channels (the paper's input) ignores them
+    raw = CentralCritic(TINY)
+    p_raw = raw.init(jax.random.key(0), obs.image[0], scalar_inputs(obs, TINY), actions,
+                     obs.position, obs.direction)
+    assert p_raw["params"]["torso"]["conv"]["kernel"].shape[-2] == 3
