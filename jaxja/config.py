@@ -54,6 +54,8 @@ class TrainConfig:
     # target = (1 - tau) target + tau online: the paper's 0.99 Polyak
     maddpg_tau: float = setting(0.01, "MADDPG Polyak rate of the targets")
     maddpg_gumbel_temperature: float = setting(1.0, "MADDPG Gumbel-softmax temperature")
+    maddpg_ent_coef: float = setting(0.0, "MADDPG actors' entropy bonus (0: none, as "
+                                     "openai/maddpg)")
     # experts (the paper's section 5.3): frozen agents loaded from another run
     experts: str = setting("", "run directory whose final checkpoint gives frozen expert "
                            "agents ('' for none); they act and attend but never learn")
@@ -104,7 +106,8 @@ class TrainConfig:
         for name in ("gamma", "gae_lambda", "maddpg_tau"):
             if not 0 <= getattr(self, name) <= 1:
                 raise ValueError(f"{name}={getattr(self, name)!r}: must be in [0, 1]")
-        for name in ("vf_coef", "ent_coef", "beta_max", "beta_warmup_steps", "clip_threshold"):
+        for name in ("vf_coef", "ent_coef", "maddpg_ent_coef", "beta_max", "beta_warmup_steps",
+                     "clip_threshold"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}: must be >= 0")
         if self.method != "maddpg" and self.num_envs % self.num_minibatches:

@@ -20,7 +20,7 @@ from jaxja.config import TrainConfig
 PPO_SETTINGS = ("lr", "gamma", "gae_lambda", "clip_eps", "vf_coef", "ent_coef",
                 "max_grad_norm", "beta_max", "beta_warmup_steps")
 MADDPG_SETTINGS = ("maddpg_lr", "max_grad_norm", "gamma", "maddpg_tau",
-                   "maddpg_gumbel_temperature")
+                   "maddpg_gumbel_temperature", "maddpg_ent_coef")
 
 HParams = dict[str, jax.Array]
 

@@ -15,7 +15,8 @@
   is a hard Gumbel-softmax sample of target actor j on s' and a the buffer's one-hot actions.
   Time-outs bootstrap from their final observation (stored as s'); terminations do not.
   Actor loss: -Q_i(s, a_1..a_i(relaxed)..a_A) + 1e-3 mean(logits^2) (openai/maddpg's logit
-  regulariser), the other agents' actions from the buffer, with the critic just updated.
+  regulariser) - maddpg_ent_coef * H(pi_i) (0 by default, as openai/maddpg), the other
+  agents' actions from the buffer, with the critic just updated.
 * Targets: Polyak averaging after every gradient step, target <- (1 - tau) target + tau online.
 * Replay: `jaxja.replay`, a ring buffer of the last `maddpg_buffer_episodes * max_steps` steps.
 * Schedule: an update is `rollout_len` vectorised steps of `num_envs` envs (exploring, written
@@ -181,10 +182,11 @@ def critic_loss(nets: Nets, params: Any, image: jax.Array, scalars: jax.Array,
     return jnp.mean((q - y) ** 2), q
 
 
-def actor_loss(nets: Nets, temperature: float, params: Any, critic_params: Any, i: jax.Array,
-               key: jax.Array, image: jax.Array, scalars: jax.Array,
-               actions: jax.Array, obs: Any) -> jax.Array:
-    """Agent i's loss: its relaxed action replaces its buffer action in its critic."""
+def actor_loss(nets: Nets, temperature: float, ent_coef: float, params: Any,
+               critic_params: Any, i: jax.Array, key: jax.Array, image: jax.Array,
+               scalars: jax.Array, actions: jax.Array, obs: Any) -> jax.Array:
+    """Agent i's loss: its relaxed action replaces its buffer action in its critic; less
+    `ent_coef` times its policy's entropy."""
     num_agents = actions.shape[1]
     logits = nets.agents.model.apply(params, image, scalars[:, i], obs.position[:, i],
                                      obs.direction[:, i])
@@ -193,7 +195,7 @@ def actor_loss(nets: Nets, temperature: float, params: Any, critic_params: Any, 
     q = nets.critic.apply(critic_params, image, scalars,
                           jnp.where(mine, relaxed[:, None], actions), obs.position,
                           obs.direction)
-    return -q.mean() + LOGIT_REG * jnp.mean(logits ** 2)
+    return -q.mean() + LOGIT_REG * jnp.mean(logits ** 2) - ent_coef * entropy(logits).mean()
 
 
 def targets_of(nets: Nets, config: TrainConfig, st: MADDPGState, batch: replay.Transition,
@@ -230,7 +232,8 @@ def train_step(nets: Nets, config: TrainConfig, st: MADDPGState, buffer: replay.
                            in_axes=(0, None, None, None, None, 0))
     (c_loss, q), c_grads = critic_grad(st.critic_params, image, scal, actions, batch.obs, y)
     critic_params, c_opt = apply_grads(nets.tx, st.critic_params, c_grads, st.critic_opt_state)
-    actor_grad = jax.vmap(jax.value_and_grad(functools.partial(actor_loss, nets, temp)),
+    actor_grad = jax.vmap(jax.value_and_grad(functools.partial(
+        actor_loss, nets, temp, config.maddpg_ent_coef)),
                           in_axes=(0, 0, 0, 0, None, None, None, None))
     a_loss, a_grads = actor_grad(st.actor_params, critic_params, jnp.arange(A),
                                  jax.random.split(k_actor, A), image, scal, actions, batch.obs)

@@ -305,3 +305,34 @@ def test_learns_to_collect_berries():
     assert learned > untrained + 5.0
     assert learned > 2.0 * train[0]  # also well above the near-uniform exploring policy
     assert max(evals[-3:]) > untrained + 5.0
+
+
+def test_actor_loss_entropy_term_is_minus_coef_times_mean_entropy():
+    # the same key, params and batch: the loss with ent_coef c is the loss with 0 less c times
+    # the policy's mean entropy (computed here in NumPy from the actor's logits)
+    from jaxja.maddpg import Nets, actor_loss
+    from jaxja.nets.agents import scalar_inputs
+    from jaxja.nets.feedforward import CentralCritic
+    from jaxja.policy import FeedForwardAgents
+
+    cfg = SEEING.net
+    rng = np.random.default_rng(5)
+    obs = _obs(rng, 6, 3, size=5, k=0)
+    agents = FeedForwardAgents(cfg, 3)
+    nets = Nets(agents, CentralCritic(cfg), None)
+    scal = scalar_inputs(obs, cfg)  # [B, A, F]
+    actions = jax.nn.one_hot(jnp.asarray(rng.integers(0, 7, (6, 3))), cfg.num_actions)
+    k1, k2 = jax.random.split(jax.random.key(0))
+    actor = agents.model.init(k1, obs.image[:, 0], scal[:, 0], obs.position[:, 0],
+                              obs.direction[:, 0])
+    critic = nets.critic.init(k2, obs.image[:, 0], scal, actions, obs.position, obs.direction)
+    args = (actor, critic, jnp.int32(1), jax.random.key(3), obs.image[:, 0], scal, actions, obs)
+    base = float(actor_loss(nets, 1.0, 0.0, *args))
+    with_bonus = float(actor_loss(nets, 1.0, 0.3, *args))
+    logits = np.asarray(agents.model.apply(actor, obs.image[:, 0], scal[:, 1],
+                                           obs.position[:, 1], obs.direction[:, 1]), np.float64)
+    p = np.exp(logits - logits.max(-1, keepdims=True))
+    p /= p.sum(-1, keepdims=True)
+    ent = -(p * np.log(p)).sum(-1).mean()
+    assert ent > 0.5  # a fresh actor is far from deterministic: the term is not ~0
+    np.testing.assert_allclose(with_bonus, base - 0.3 * ent, rtol=1e-5, atol=1e-6)
