@@ -23,6 +23,10 @@ import orbax.checkpoint as ocp
 _MARGIN = 256 * 1024  # orbax's metadata and manifests beside the arrays
 
 
+class CheckpointMismatch(ValueError):
+    """A checkpoint that reads back but holds a state of another shape."""
+
+
 class Checkpoints:
     """Keeps the last `keep` chunk-end states of a run under DIR/checkpoints."""
 
@@ -68,13 +72,35 @@ class Checkpoints:
             absl.setLevel(level)
 
     def restore(self, step: int, like: Any) -> Any:
+        """The state of checkpoint `step`, shaped as `like`. CheckpointMismatch when it reads
+        back but holds another state (another config or jaxja version wrote it)."""
         leaves, treedef = jax.tree.flatten(like)
         abstract = {f"{i:04d}": jax.ShapeDtypeStruct(x.shape, x.dtype)
                     for i, x in enumerate(leaves) if math.prod(x.shape)}
-        flat = self.manager.restore(step, args=ocp.args.StandardRestore(abstract))
+        try:
+            flat = self.manager.restore(step, args=ocp.args.StandardRestore(abstract))
+        except Exception:
+            # readable without the target: not damaged, another state
+            saved = self.manager.restore(step, args=ocp.args.StandardRestore())
+            raise CheckpointMismatch(self._mismatch(step, abstract, saved)) from None
+        if any(flat[k].shape != v.shape or flat[k].dtype != v.dtype
+               for k, v in abstract.items()):
+            raise CheckpointMismatch(self._mismatch(step, abstract, flat))
         out = [flat[f"{i:04d}"] if math.prod(x.shape) else jnp.zeros(x.shape, x.dtype)
                for i, x in enumerate(leaves)]
         return jax.tree.unflatten(treedef, out)
+
+    def _mismatch(self, step: int, expected: dict[str, Any], saved: dict[str, Any]) -> str:
+        if set(expected) != set(saved):
+            what = f"{len(saved)} arrays where this config's state has {len(expected)}"
+        else:
+            k = next(k for k, v in expected.items()
+                     if (saved[k].shape, saved[k].dtype) != (v.shape, v.dtype))
+            what = (f"state array {int(k)} is {saved[k].dtype}{list(saved[k].shape)} where "
+                    f"this config's is {expected[k].dtype}{list(expected[k].shape)}")
+        return (f"checkpoint {step} in {self.dir} holds another training state ({what}): it "
+                f"was written by another config or jaxja version, so it cannot resume here. "
+                f"Nothing was changed; train into a new --out (or --overwrite this one)")
 
     def restore_latest_good(self, like: Any) -> tuple[Any, int] | None:
         """(state, step) of the newest checkpoint that reads back; damaged newer ones are moved
@@ -82,6 +108,8 @@ class Checkpoints:
         while (step := self.latest()) is not None:
             try:
                 return self.restore(step, like), step
+            except CheckpointMismatch:
+                raise  # readable, only not this state: nothing is set aside
             except Exception as err:  # orbax raises many kinds on damaged files
                 self._set_aside(step, err)
         return None

@@ -196,3 +196,23 @@ def test_a_full_disk_stops_with_the_path_and_keeps_what_was_written(cache_dir):
     finally:
         subprocess.run(["umount", str(where)], capture_output=True)
         shutil.rmtree(where, ignore_errors=True)
+
+
+@pytest.mark.parametrize("other", [
+    {"a": jnp.zeros((2, 5)), "b": jnp.ones((3,), jnp.int32)},  # an array of another shape
+    {"a": jnp.zeros((2, 4)), "b": jnp.ones((3,), jnp.int32), "c": jnp.zeros(2)},  # one more
+], ids=["shape", "count"])
+def test_a_checkpoint_of_another_state_is_refused_and_left_in_place(tmp_path, other):
+    # regression: orbax restored an array of another shape as it was saved (a later error
+    # inside the program), and a checkpoint of another structure was taken for a damaged one
+    # and moved aside
+    from jaxja.checkpoints import CheckpointMismatch, Checkpoints
+
+    ckpt = Checkpoints(tmp_path)
+    saved = {"a": jnp.arange(8.0).reshape(2, 4), "b": jnp.ones((3,), jnp.int32)}
+    ckpt.save(1, saved)
+    assert jnp.array_equal(ckpt.restore(1, saved)["a"], saved["a"])
+    with pytest.raises(CheckpointMismatch, match="holds another training state.*new --out"):
+        ckpt.restore_latest_good(other)
+    assert ckpt.latest() == 1 and not (tmp_path / "checkpoints-damaged").exists()
+    ckpt.close()
