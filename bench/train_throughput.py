@@ -343,15 +343,30 @@ def work_seeds(name: str, method: str, quick: bool, repeats: int, seeds: int) ->
     c1, _, s1 = compile_timed(update, state1)
     cS, lS, sS = compile_timed(jax.vmap(update), stateS)
     rec.update(lower_s=lS, compile_s=sS)
+    # the same seeds split over host devices, one per seed (what `jaxja train` does on CPU)
+    split = jax.local_device_count() == seeds
+    if split:
+        from jaxja.devices import seed_sharding
+
+        stateD = block(jax.device_put(stateS, seed_sharding(seeds)))
+        cD, _, sD = compile_timed(jax.vmap(update), stateD)
+        stateD = block(cD(stateD))
     state1, stateS = block(c1(state1)), block(cS(stateS))
-    t1, tS = [], []
-    for _ in range(repeats):  # alternate, so that load changes hit both alike
+    t1, tS, tD = [], [], []
+    for _ in range(repeats):  # alternate, so that load changes hit all alike
         t0 = time.perf_counter()
         state1 = block(c1(state1))
         t1.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
         stateS = block(cS(stateS))
         tS.append(time.perf_counter() - t0)
+        if split:
+            t0 = time.perf_counter()
+            stateD = block(cD(stateD))
+            tD.append(time.perf_counter() - t0)
+    if split:
+        rec.update(update_s_devices=min(tD), times_devices_s=tD, compile_s_devices=sD,
+                   seed_devices=seeds, seed_ratio_devices=min(tD) / min(t1))
     rss = peak_rss_mb()
     mm_after = matmul_gflops()
     rec.update(ppo_flops(cfg))
@@ -504,7 +519,12 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
 
     if args.worker:
-        records = worker(json.loads(args.worker))
+        spec = json.loads(args.worker)
+        if spec["kind"] == "seeds":  # before JAX starts: a host device per seed
+            from jaxja.devices import use_host_devices
+
+            use_host_devices(spec["seeds"])
+        records = worker(spec)
         info = machine()
         for r in records:
             r["machine"] = info
@@ -564,8 +584,11 @@ def main(argv: list[str] | None = None) -> int:
             print(row(r), flush=True)
             if "seed_ratio" in r:
                 print(f"  {r['seeds']} seeds in one program: time({r['seeds']}) / time(1) = "
-                      f"{r['seed_ratio']:.2f} (1 seed: {r['update_s_1seed']:.3f} s in the "
-                      f"same process; aim <= {r['seeds']})", flush=True)
+                      f"{r['seed_ratio']:.2f} on one device (1 seed: "
+                      f"{r['update_s_1seed']:.3f} s in the same process)", flush=True)
+            if "seed_ratio_devices" in r:
+                print(f"  the same program split over {r['seed_devices']} host devices: "
+                      f"{r['seed_ratio_devices']:.2f} (aim for 5 seeds: <= 4)", flush=True)
         records.extend(out)
 
     if pairs:

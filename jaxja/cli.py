@@ -122,7 +122,8 @@ def _add_run_flags(p: argparse.ArgumentParser, what: str) -> None:
     p.add_argument("--seeds", type=int, default=1, help="seeds run as one vmapped program")
     p.add_argument("--seed", type=int, default=0, help="first seed")
     p.add_argument("--devices", type=int, default=None, help="local devices the seed axis is "
-                   "split over (default: all that the seeds divide evenly over)")
+                   "split over (default: all that the seeds divide evenly over; on CPU, a "
+                   "host device per seed, up to 8, so that seeds run concurrently)")
     _add_process_flags(p)
     p.add_argument("--out", required=True, help=f"{what} directory")
     p.add_argument("--resume", action="store_true", help=f"continue the {what} in --out")
@@ -155,6 +156,28 @@ def _join_processes(args: argparse.Namespace) -> None:
         args.coordinator, args.num_processes, args.process_id))
 
 
+def _split_host(args: argparse.Namespace, num_seeds: int) -> None:
+    """One process on CPU: a host device per seed (up to 8), before JAX starts
+    (`jaxja.devices.use_host_devices`: seeds then run concurrently)."""
+    from jaxja import devices, distributed
+
+    coordinator, _, _ = distributed.settings_from_env(args.coordinator, args.num_processes,
+                                                      args.process_id)
+    if coordinator is None:
+        devices.use_host_devices(num_seeds, args.devices)
+
+
+def _seeds_to_run(args: argparse.Namespace) -> int:
+    """--seeds, or with --resume the run's own (run.json), when it reads."""
+    if args.resume:
+        try:
+            meta = json.loads((pathlib.Path(args.out) / "run.json").read_text())
+            return int(meta["num_seeds"])
+        except (OSError, ValueError, KeyError, TypeError):
+            return 1  # the run's own checks will name what is wrong
+    return args.seeds
+
+
 def _train_config(args: argparse.Namespace) -> TrainConfig:
     """The preset, then the flags given on top of it."""
     base = preset_settings(args.preset, args.env, args.method)
@@ -173,6 +196,7 @@ def _train_config(args: argparse.Namespace) -> TrainConfig:
 def _train(args: argparse.Namespace) -> None:
     from jaxja.runner import Run
 
+    _split_host(args, _seeds_to_run(args))
     _join_processes(args)  # before the config: building an env starts JAX
     config = None if args.resume else _train_config(args)
     if config is not None and run_writes():
@@ -201,6 +225,7 @@ def _train(args: argparse.Namespace) -> None:
 def _sweep(args: argparse.Namespace) -> None:
     from jaxja.sweep import Sweep, parse_grid
 
+    _split_host(args, args.seeds)
     _join_processes(args)
     base = grid = None
     if not args.resume:
@@ -249,8 +274,13 @@ def _attention(args: argparse.Namespace) -> None:
 
 
 def _reproduce(args: argparse.Namespace) -> None:
+    from jaxja import devices
     from jaxja.study import reproduce
+    from jaxja.study.matrix import BUDGETS
 
+    budget = BUDGETS.get(args.budget)
+    if budget is not None:  # an unknown budget is named by reproduce
+        devices.use_host_devices(args.seeds or budget.seeds)
     path = reproduce(args.budget, args.out, args.only, args.seeds, args.resume,
                      progress=not args.no_progress, report_only=args.report_only)
     print(f"wrote {path}")

@@ -4,9 +4,54 @@ compiled program whose seeds XLA partitions across the devices (no pmap)."""
 from __future__ import annotations
 
 import math
+import os
 
 import jax
 from jax.sharding import NamedSharding, PartitionSpec
+
+MAX_HOST_DEVICES = 8
+
+
+def host_devices_for(num_seeds: int, devices: int | None = None) -> int:
+    """How many host devices `use_host_devices` asks for: `devices`, or the largest divisor
+    of `num_seeds` up to MAX_HOST_DEVICES."""
+    if devices is not None:
+        return max(1, devices)
+    return max(d for d in range(1, MAX_HOST_DEVICES + 1) if num_seeds % d == 0)
+
+
+def use_host_devices(num_seeds: int, devices: int | None = None) -> int | None:
+    """Before JAX starts: split the CPU into as many JAX devices as a run of `num_seeds`
+    seeds can use (`host_devices_for`), so that its seeds run concurrently.
+
+    XLA:CPU runs one program's ops one after another, each on the cores it can use; our
+    updates are many small ops, so one program keeps about 1.3 of 2 cores busy, and a vmap
+    over seeds makes the ops bigger but no faster per seed. Seeds on separate host devices
+    run as concurrent programs. Measured on 2 cores (ja, `small`, Meetup 8x8): 1 seed 900
+    env-steps/s; 2 seeds vmapped on one device 840 in total, on 2 devices 1,290; 5 seeds
+    920 on one device, 1,230 on 5. Returns the count set, or None when nothing was changed:
+    an accelerator's run, a host device count already chosen (XLA_FLAGS or
+    jax_num_cpu_devices), or JAX already started (then the devices cannot change)."""
+    if "xla_force_host_platform_device_count" in os.environ.get("XLA_FLAGS", ""):
+        return None
+    if jax.config.jax_num_cpu_devices not in (-1, None) or _backend_started():
+        return None
+    platforms = jax.config.jax_platforms or os.environ.get("JAX_PLATFORMS", "")
+    if platforms and "cpu" not in platforms.split(",")[0]:
+        return None
+    count = host_devices_for(num_seeds, devices)
+    if count > 1:
+        jax.config.update("jax_num_cpu_devices", count)
+    return count
+
+
+def _backend_started() -> bool:
+    try:
+        from jax._src import xla_bridge
+
+        return bool(xla_bridge._backends)
+    except Exception:  # private API: if it moves, assume it started (change nothing)
+        return True
 
 
 def seed_devices(num_seeds: int, devices: int | None = None) -> int:

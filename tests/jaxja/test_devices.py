@@ -75,3 +75,46 @@ def test_default_uses_the_devices_the_seeds_divide_over(monkeypatch):
     assert seed_devices(8) == 4
     with pytest.raises(ValueError, match=r"--devices one of \[1, 3\]"):
         seed_devices(3, 2)
+
+
+@pytest.mark.parametrize("seeds, expected", [(1, 1), (2, 2), (5, 5), (7, 7), (9, 3), (10, 5),
+                                             (16, 8), (27, 3)])
+def test_host_devices_for_is_the_largest_divisor_up_to_eight(seeds, expected):
+    from jaxja.devices import host_devices_for
+
+    assert host_devices_for(seeds) == expected
+    assert host_devices_for(seeds, devices=3) == 3  # --devices asks for its own
+
+
+HOST_SPLIT = textwrap.dedent("""
+    import sys, jax
+    from jaxja.devices import use_host_devices
+    print("set", use_host_devices(int(sys.argv[1])))
+    print("devices", jax.local_device_count())
+    print("again", use_host_devices(2))  # JAX has started: nothing changes
+""")
+
+
+@pytest.mark.parametrize("flags, seeds, expected", [
+    ("", 5, "set 5|devices 5|again None"),
+    ("", 1, "set 1|devices 1|again None"),
+    (" --xla_force_host_platform_device_count=3", 2, "set None|devices 3|again None"),
+])
+def test_use_host_devices_before_jax_starts(flags, seeds, expected):
+    env = {**os.environ, "XLA_FLAGS": os.environ.get("XLA_FLAGS", "") + flags,
+           "JAX_PLATFORMS": "cpu"}
+    out = subprocess.run([sys.executable, "-c", HOST_SPLIT, str(seeds)], env=env,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "|".join(out.stdout.split("\n")[:3]) == expected
+
+
+def test_the_cli_splits_the_seeds_over_host_devices(tmp_path):
+    # a fresh process: `jaxja train --seeds 2` on CPU runs its seeds on 2 host devices
+    env = {**os.environ, "JAX_PLATFORMS": "cpu"}
+    out = subprocess.run([sys.executable, "-m", "jaxja", "train", "--preset", "tiny",
+                          "--seeds", "2", "--total-steps", "128", "--out", str(tmp_path / "r"),
+                          "--no-progress", "--no-attention"], env=env, capture_output=True,
+                         text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "seeds split over 2 devices" in out.stdout + out.stderr

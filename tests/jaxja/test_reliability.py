@@ -23,8 +23,10 @@ from jaxja.runner import NonFiniteLossError, Run
 pytestmark = pytest.mark.xdist_group("test_reliability")
 
 CFG = preset("tiny", method="attention", total_steps=640)  # 5 chunks of 2 updates
+# --devices 1: the CLI would split 2 seeds over 2 host devices, not bitwise the in-process
+# reference's arithmetic (tests/jaxja/test_devices.py)
 TINY_FLAGS = ["--preset", "tiny", "--method", "attention", "--total-steps", "640",
-              "--no-progress", "--no-attention"]
+              "--no-progress", "--no-attention", "--devices", "1"]
 
 
 def rows(run_dir):
@@ -81,8 +83,8 @@ def test_sigint_and_sigterm_stop_cleanly_and_resume_ends_equal(tmp_path, referen
         assert not (out / rundir.LOCK).exists()
         got = rows(out)
         assert got == reference[:len(got)]  # only whole chunks, all of them right
-    proc = jaxja(["train", "--out", str(out), "--resume", "--no-progress", "--no-attention"],
-                 cache_dir)
+    proc = jaxja(["train", "--out", str(out), "--resume", "--no-progress", "--no-attention",
+                  "--devices", "1"], cache_dir)
     _, err = proc.communicate(timeout=600)
     assert proc.returncode == 0, err
     assert rows(out) == reference
