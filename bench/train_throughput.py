@@ -143,9 +143,9 @@ def make_config(name: str, method: str, quick: bool):
     # chunk here; the value only has to pass validation)
 
 
-def compile_timed(fn, *args) -> tuple[Any, float, float]:
+def compile_timed(fn, *args, **jit_kw) -> tuple[Any, float, float]:
     t0 = time.perf_counter()
-    lowered = jax.jit(fn).lower(*args)
+    lowered = jax.jit(fn, **jit_kw).lower(*args)
     t1 = time.perf_counter()
     compiled = lowered.compile()
     t2 = time.perf_counter()
@@ -348,8 +348,9 @@ def work_seeds(name: str, method: str, quick: bool, repeats: int, seeds: int) ->
     if split:
         from jaxja.devices import seed_sharding
 
-        stateD = block(jax.device_put(stateS, seed_sharding(seeds)))
-        cD, _, sD = compile_timed(jax.vmap(update), stateD)
+        sh = seed_sharding(seeds)  # as jaxja.runner: every leaf split on its seed axis
+        stateD = block(jax.device_put(stateS, sh))
+        cD, _, sD = compile_timed(jax.vmap(update), stateD, in_shardings=sh, out_shardings=sh)
         stateD = block(cD(stateD))
     state1, stateS = block(c1(state1)), block(cS(stateS))
     t1, tS, tD = [], [], []
