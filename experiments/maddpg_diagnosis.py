@@ -3,7 +3,10 @@
 Plays a trained run's seed greedily on fresh layouts and reports, over the episodes that time
 out: how many agents end next to the selected landmark, the summed distance at the end and its
 minimum over the episode, how often an agent still moved in the last 100 steps, the actions it
-took there, and a few final layouts drawn as text.
+took there, and a few final layouts drawn as text. Then it asks each agent's critic, on the
+final states, what every action of that agent would be worth (the others' greedy actions
+fixed): how far apart its values are, how often the actor's greedy action is the critic's best,
+and the mean value per action.
 
     python experiments/maddpg_diagnosis.py RUN_DIR [--seed 0] [--episodes 128] [--show 3]
 """
@@ -18,6 +21,8 @@ import numpy as np
 
 from jaxja.agents_io import agent_major
 from jaxja.evaluate_run import load_run, seed_params
+from jaxja.nets.agents import scalar_inputs
+from jaxja.nets.feedforward import CentralCritic
 
 ARROWS = ">v<^"
 
@@ -42,8 +47,28 @@ def play(run_dir: str, seed: int, episodes: int, key: int = 123):
 
     carry = (obs, st, jnp.ones((episodes,), bool), agents.initial_carry(episodes))
     keys = jax.random.split(jax.random.key(key + 1), env.max_steps)
-    _, out = jax.jit(lambda c: jax.lax.scan(step, c, keys))(carry)
-    return env, [np.asarray(x) for x in out], np.asarray(st.env.landmark_pos)
+    (last_obs, _, _, _), out = jax.jit(lambda c: jax.lax.scan(step, c, keys))(carry)
+    critic = jax.tree.map(lambda x: x[seed], state.critic_params)
+    q = critic_values(agents, critic, params, last_obs)
+    return env, [np.asarray(x) for x in out], np.asarray(st.env.landmark_pos), q
+
+
+def critic_values(agents, critic_params, actor_params, obs):
+    """Q_i(s, a_i = each action, the others' greedy actions) [A, n_actions, N], and the
+    greedy actions [A, N], on observations [N, A, ...]."""
+    cfg = agents.cfg
+    critic = CentralCritic(cfg)
+    _, greedy, _ = agents.act_greedy(actor_params, (), agent_major(obs), None)  # [A, N]
+    scal = scalar_inputs(obs, cfg)
+
+    def q(i, params, action):
+        acts = jax.nn.one_hot(greedy.T.at[:, i].set(action), cfg.num_actions)
+        return critic.apply(params, obs.image[:, 0], scal, acts, obs.position, obs.direction)
+
+    per_action = jax.vmap(q, in_axes=(None, None, 0))
+    values = jax.vmap(per_action, in_axes=(0, 0, None))(
+        jnp.arange(greedy.shape[0]), critic_params, jnp.arange(cfg.num_actions))
+    return np.asarray(values), np.asarray(greedy)
 
 
 def draw(env, landmarks, pos, dirs) -> str:
@@ -63,12 +88,19 @@ def main() -> None:
     p.add_argument("--episodes", type=int, default=128)
     p.add_argument("--show", type=int, default=3, help="failed episodes drawn")
     args = p.parse_args()
-    env, (dist, moved, done, alive, acts, pos, dirs), landmarks = play(
+    env, (dist, moved, done, alive, acts, pos, dirs), landmarks, (q, greedy) = play(
         args.run_dir, args.seed, args.episodes)
     num_agents = dist.shape[-1]
     met = (done & alive & (dist.sum(-1) == num_agents)).any(0)
     fail = ~met
     print(f"greedy meeting rate {met.mean():.3f} over {args.episodes} episodes")
+    spread = q.max(1) - q.min(1)
+    best = np.take_along_axis(q, greedy[:, None], 1)[:, 0] - q.max(1)
+    print(f"critics on the final states: values of an agent's actions {np.median(spread):.3f} "
+          f"apart (median); the actor's greedy action is the critic's best in "
+          f"{(q.argmax(1) == greedy).mean():.2f}, {best.mean():.3f} below it on average")
+    print("mean value per action (left, right, forward, pickup, drop, toggle, done):",
+          [f"{v:.3f}" for v in q.mean((0, 2))])
     if not fail.any():
         return
     last = dist[-1][fail]
