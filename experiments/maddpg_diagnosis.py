@@ -49,21 +49,23 @@ def play(run_dir: str, seed: int, episodes: int, key: int = 123):
     keys = jax.random.split(jax.random.key(key + 1), env.max_steps)
     (last_obs, _, _, _), out = jax.jit(lambda c: jax.lax.scan(step, c, keys))(carry)
     critic = jax.tree.map(lambda x: x[seed], state.critic_params)
-    q = critic_values(agents, critic, params, last_obs)
+    q = critic_values(agents, critic, params, last_obs,
+                      run.config.maddpg_critic == "per_action")
     return env, [np.asarray(x) for x in out], np.asarray(st.env.landmark_pos), q
 
 
-def critic_values(agents, critic_params, actor_params, obs):
+def critic_values(agents, critic_params, actor_params, obs, per_action=False):
     """Q_i(s, a_i = each action, the others' greedy actions) [A, n_actions, N], and the
     greedy actions [A, N], on observations [N, A, ...]."""
     cfg = agents.cfg
-    critic = CentralCritic(cfg)
+    critic = CentralCritic(cfg, per_action=per_action)
     _, greedy, _ = agents.act_greedy(actor_params, (), agent_major(obs), None)  # [A, N]
     scal = scalar_inputs(obs, cfg)
 
     def q(i, params, action):
         acts = jax.nn.one_hot(greedy.T.at[:, i].set(action), cfg.num_actions)
-        return critic.apply(params, obs.image[:, 0], scal, acts, obs.position, obs.direction)
+        return critic.apply(params, obs.image[:, 0], scal, acts, obs.position, obs.direction,
+                            i)
 
     per_action = jax.vmap(q, in_axes=(None, None, 0))
     values = jax.vmap(per_action, in_axes=(0, 0, None))(

@@ -12,6 +12,7 @@ from jaxja.flags import setting
 from jaxja.nets.config import NetConfig
 
 METHODS = ("ippo", "attention", "ja", "maddpg")
+MADDPG_CRITICS = ("action_input", "per_action")
 DIVERGENCES = ("jsd", "kl", "clipped_jsd")
 AGGREGATIONS = ("shared", "per_agent")
 
@@ -54,6 +55,9 @@ class TrainConfig:
     # target = (1 - tau) target + tau online: the paper's 0.99 Polyak
     maddpg_tau: float = setting(0.01, "MADDPG Polyak rate of the targets")
     maddpg_gumbel_temperature: float = setting(1.0, "MADDPG Gumbel-softmax temperature")
+    maddpg_critic: str = setting("action_input", "MADDPG critics: every agent's action an "
+                                 "input (openai/maddpg) or a value per own action "
+                                 "(per_action)", MADDPG_CRITICS)
     maddpg_ent_coef: float = setting(0.0, "MADDPG actors' entropy bonus (0: none, as "
                                      "openai/maddpg)")
     # experts (the paper's section 5.3): frozen agents loaded from another run
@@ -91,6 +95,9 @@ class TrainConfig:
             raise ValueError(f"method={self.method!r}: allowed {', '.join(METHODS)}")
         if self.divergence not in DIVERGENCES:
             raise ValueError(f"divergence={self.divergence!r}: allowed {', '.join(DIVERGENCES)}")
+        if self.maddpg_critic not in MADDPG_CRITICS:
+            raise ValueError(f"maddpg_critic={self.maddpg_critic!r}: allowed "
+                             f"{', '.join(MADDPG_CRITICS)}")
         if self.aggregation not in AGGREGATIONS:
             raise ValueError(
                 f"aggregation={self.aggregation!r}: allowed {', '.join(AGGREGATIONS)}")

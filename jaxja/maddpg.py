@@ -10,7 +10,9 @@
   evaluation takes the argmax.
 * Critics: one per agent (`CentralCritic`), fed the shared image once, every agent's scalar
   inputs, every agent's per-agent image channels (NetConfig's own cell and relative
-  coordinates, when on) and every agent's action vector.
+  coordinates, when on) and every agent's action vector (`maddpg_critic="action_input"`,
+  openai/maddpg), or the other agents' action vectors and a value per own action
+  (`"per_action"`: Q_i = sum_k a_i[k] q_ik, so the own action's effect is an output).
   Critic loss: (Q_i(s, a) - y_i)^2, y_i = r_i + gamma (1 - terminated) Q'_i(s', a'), where a'_j
   is a hard Gumbel-softmax sample of target actor j on s' and a the buffer's one-hot actions.
   Time-outs bootstrap from their final observation (stored as s'); terminations do not.
@@ -115,8 +117,9 @@ def critic_q(nets: Nets, params: Any, image: jax.Array, scalars: jax.Array,
     [B, A, n] or per critic [A, B, A, n] (then vmapped too), obs (positions [B, A, 2] and
     directions [B, A] read) -> Q [A, B]."""
     axis = 0 if actions.ndim == 4 else None
-    return jax.vmap(nets.critic.apply, in_axes=(0, None, None, axis, None, None))(
-        params, image, scalars, actions, obs.position, obs.direction)
+    agents = jnp.arange(scalars.shape[-2])
+    return jax.vmap(nets.critic.apply, in_axes=(0, None, None, axis, None, None, 0))(
+        params, image, scalars, actions, obs.position, obs.direction, agents)
 
 
 def init_state(nets: Nets, env: Any, config: TrainConfig, key: jax.Array) -> MADDPGState:
@@ -126,9 +129,9 @@ def init_state(nets: Nets, env: Any, config: TrainConfig, key: jax.Array) -> MAD
     obs_a = agent_major(obs)
     image, scal = obs_a.image[0], scalar_inputs(obs_a, nets.agents.cfg)  # [N, ...], [A, N, F]
     actor_params = nets.agents.init(k_actor, image, scal, obs_a.position, obs_a.direction)
-    critic_params = jax.vmap(nets.critic.init, in_axes=(0, None, None, None, None, None))(
+    critic_params = jax.vmap(nets.critic.init, in_axes=(0, None, None, None, None, None, 0))(
         jax.random.split(k_critic, A), image, scal.swapaxes(0, 1), jnp.zeros((N, A, n_act)),
-        obs.position, obs.direction)
+        obs.position, obs.direction, jnp.arange(A))
     example = replay.make_transitions(
         obs, jnp.zeros((N, A), jnp.int32), jnp.zeros((N, A)),
         {"final_obs": obs, "terminated": jnp.zeros((N,), bool)})
@@ -176,9 +179,10 @@ def collect_and_store(nets: Nets, env: Any, config: TrainConfig,
 
 # ----- the losses --------------------------------------------------------------------------------
 def critic_loss(nets: Nets, params: Any, image: jax.Array, scalars: jax.Array,
-                actions: jax.Array, obs: Any, y: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """One critic's (Q(s, a) - y)^2 on the buffer's actions; returns (loss, Q)."""
-    q = nets.critic.apply(params, image, scalars, actions, obs.position, obs.direction)
+                actions: jax.Array, obs: Any, y: jax.Array,
+                i: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Agent i's critic: (Q(s, a) - y)^2 on the buffer's actions; returns (loss, Q)."""
+    q = nets.critic.apply(params, image, scalars, actions, obs.position, obs.direction, i)
     return jnp.mean((q - y) ** 2), q
 
 
@@ -194,7 +198,7 @@ def actor_loss(nets: Nets, temperature: float, ent_coef: float, params: Any,
     mine = (jnp.arange(num_agents) == i)[None, :, None]
     q = nets.critic.apply(critic_params, image, scalars,
                           jnp.where(mine, relaxed[:, None], actions), obs.position,
-                          obs.direction)
+                          obs.direction, i)
     return -q.mean() + LOGIT_REG * jnp.mean(logits ** 2) - ent_coef * entropy(logits).mean()
 
 
@@ -229,8 +233,9 @@ def train_step(nets: Nets, config: TrainConfig, st: MADDPGState, buffer: replay.
     actions = jax.nn.one_hot(batch.actions, config.net.num_actions)  # [B, A, n]
     y = targets_of(nets, config, st, batch, k_next)
     critic_grad = jax.vmap(jax.value_and_grad(functools.partial(critic_loss, nets), has_aux=True),
-                           in_axes=(0, None, None, None, None, 0))
-    (c_loss, q), c_grads = critic_grad(st.critic_params, image, scal, actions, batch.obs, y)
+                           in_axes=(0, None, None, None, None, 0, 0))
+    (c_loss, q), c_grads = critic_grad(st.critic_params, image, scal, actions, batch.obs, y,
+                                       jnp.arange(A))
     critic_params, c_opt = apply_grads(nets.tx, st.critic_params, c_grads, st.critic_opt_state)
     actor_grad = jax.vmap(jax.value_and_grad(functools.partial(
         actor_loss, nets, temp, config.maddpg_ent_coef)),
@@ -279,8 +284,8 @@ def make_maddpg(config: TrainConfig) -> Learner:
     env = training_env(base_env)
     agents = FeedForwardAgents(config.net, base_env.num_agents)
     def make_nets(cfg: TrainConfig) -> Nets:
-        return Nets(agents, CentralCritic(cfg.net), make_optimizer(cfg.maddpg_lr,
-                                                                   cfg.max_grad_norm))
+        critic = CentralCritic(cfg.net, per_action=cfg.maddpg_critic == "per_action")
+        return Nets(agents, critic, make_optimizer(cfg.maddpg_lr, cfg.max_grad_norm))
     nets = make_nets(config)
     evaluate = make_evaluate(base_env, agents, config.eval_episodes)
     policy_params = lambda s: s.actor_params  # noqa: E731

@@ -67,11 +67,16 @@ class CentralCritic(nn.Module):
     through the flattened image)."""
 
     cfg: NetConfig
+    # False: every agent's action is an input, one value out (openai/maddpg). True: the other
+    # agents' actions are inputs and the head gives a value for each of `agent`'s own actions,
+    # Q = sum_k a_agent[k] q_k (linear in the agent's action vector, so a relaxed action gets
+    # the exact gradient q): the own action's effect is an output, not an interaction to learn.
+    per_action: bool = False
 
     @nn.compact
     def __call__(self, image: jax.Array, scalars: jax.Array, actions: jax.Array,
-                 positions: jax.Array | None = None,
-                 directions: jax.Array | None = None) -> jax.Array:
+                 positions: jax.Array | None = None, directions: jax.Array | None = None,
+                 agent: jax.Array | int = 0) -> jax.Array:
         cfg = self.cfg
         lead = scalars.shape[:-2]
         num_agents = scalars.shape[-2]
@@ -80,6 +85,11 @@ class CentralCritic(nn.Module):
         emb = _ImageTorso(cfg, name="torso")(image, own)
         s = nn.Dense(num_agents * cfg.scalar_fc, name="scalar_fc")(
             scalars.reshape(lead + (-1,)))
-        a = actions.reshape(lead + (-1,)).astype(jnp.float32)
-        q = _Head(cfg, 1, _VALUE_INIT, name="head")(jnp.concatenate([emb, s, a], axis=-1))
+        actions = actions.astype(jnp.float32)
+        mine = (jnp.arange(num_agents) == agent)[:, None]  # [A, 1]
+        inputs = jnp.where(mine, 0.0, actions) if self.per_action else actions
+        x = jnp.concatenate([emb, s, inputs.reshape(lead + (-1,))], axis=-1)
+        q = _Head(cfg, cfg.num_actions if self.per_action else 1, _VALUE_INIT, name="head")(x)
+        if self.per_action:
+            return (q * (actions * mine).sum(-2)).sum(-1)
         return q[..., 0]

@@ -212,7 +212,11 @@ SEEING = TINY.replace(net=dataclasses.replace(
     position_scale="grid"))
 
 
-@pytest.mark.parametrize("config", [TINY, SEEING], ids=["raw", "input-options"])
+PER_ACTION = SEEING.replace(maddpg_critic="per_action")
+
+
+@pytest.mark.parametrize("config", [TINY, SEEING, PER_ACTION],
+                         ids=["raw", "input-options", "per-action-critic"])
 def test_learner_shapes_and_metrics(config):
     # regression: with the per-agent input options, the evaluation's sampled actions called
     # the actors without the agents' positions (a conv kernel shape error)
@@ -336,3 +340,34 @@ def test_actor_loss_entropy_term_is_minus_coef_times_mean_entropy():
     ent = -(p * np.log(p)).sum(-1).mean()
     assert ent > 0.5  # a fresh actor is far from deterministic: the term is not ~0
     np.testing.assert_allclose(with_bonus, base - 0.3 * ent, rtol=1e-5, atol=1e-6)
+
+
+def test_per_action_critic_is_linear_in_the_own_action_and_ignores_it_as_input():
+    # Q_i(s, a) = sum_k a_i[k] q_ik(s, a_-i): the values of the one-hot own actions are the
+    # head's outputs, a relaxed own action gets their mix, and the others' actions matter
+    from jaxja.nets.agents import scalar_inputs
+    from jaxja.nets.feedforward import CentralCritic
+
+    cfg = SEEING.net
+    rng = np.random.default_rng(6)
+    obs = _obs(rng, 5, 3, size=5, k=0)
+    scal = scalar_inputs(obs, cfg)
+    critic = CentralCritic(cfg, per_action=True)
+    acts = jax.nn.one_hot(jnp.asarray(rng.integers(0, 7, (5, 3))), 7)
+    params = critic.init(jax.random.key(0), obs.image[:, 0], scal, acts, obs.position,
+                         obs.direction, 1)
+    params = jax.tree.map(lambda x: x + 0.1 * jnp.sign(x + 0.5), params)  # a non-zero head
+
+    def q(a, agent=1):
+        return np.asarray(critic.apply(params, obs.image[:, 0], scal, a, obs.position,
+                                       obs.direction, agent))
+
+    values = np.stack([q(acts.at[:, 1].set(jax.nn.one_hot(k, 7))) for k in range(7)], -1)
+    assert np.abs(values.std(-1)).min() > 1e-4  # the own action changes the value
+    mix = jax.nn.softmax(jnp.asarray(rng.normal(size=(5, 7))), -1)
+    np.testing.assert_allclose(q(acts.at[:, 1].set(mix)), (values * np.asarray(mix)).sum(-1),
+                               rtol=1e-5, atol=1e-6)
+    other = acts.at[:, 0].set(jnp.roll(acts[:, 0], 1, axis=-1))
+    assert not np.allclose(q(other), q(acts))  # another agent's action is an input
+    # with agent 0 as the own agent, agent 1's action becomes an input instead
+    assert not np.allclose(q(acts, agent=0), q(acts, agent=1))
