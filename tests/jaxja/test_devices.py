@@ -109,12 +109,14 @@ def test_use_host_devices_before_jax_starts(flags, seeds, expected):
     assert "|".join(out.stdout.split("\n")[:3]) == expected
 
 
-def test_the_cli_splits_the_seeds_over_host_devices(tmp_path):
-    # a fresh process: `jaxja train --seeds 2` on CPU runs its seeds on 2 host devices
+@pytest.mark.parametrize("method, split", [("ja", True), ("maddpg", False)])
+def test_the_cli_splits_the_seeds_over_host_devices(tmp_path, method, split):
+    # a fresh process: `jaxja train --seeds 2` on CPU runs its seeds on 2 host devices; not
+    # MADDPG's (regression: its `small` program hung there, every XLA:CPU thread idle)
     env = {**os.environ, "JAX_PLATFORMS": "cpu"}
     out = subprocess.run([sys.executable, "-m", "jaxja", "train", "--preset", "tiny",
-                          "--seeds", "2", "--total-steps", "128", "--out", str(tmp_path / "r"),
-                          "--no-progress", "--no-attention"], env=env, capture_output=True,
-                         text=True, timeout=600)
+                          "--method", method, "--seeds", "2", "--total-steps", "128", "--out",
+                          str(tmp_path / "r"), "--no-progress", "--no-attention"], env=env,
+                         capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-2000:]
-    assert "seeds split over 2 devices" in out.stdout + out.stderr
+    assert ("seeds split over 2 devices" in out.stdout + out.stderr) == split
