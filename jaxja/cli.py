@@ -156,30 +156,26 @@ def _join_processes(args: argparse.Namespace) -> None:
         args.coordinator, args.num_processes, args.process_id))
 
 
-def _split_host(args: argparse.Namespace, num_seeds: int, method: str) -> None:
+def _split_host(args: argparse.Namespace, num_seeds: int) -> None:
     """One process on CPU: a host device per seed (up to 8), before JAX starts
-    (`jaxja.devices.use_host_devices`: seeds then run concurrently). Not for MADDPG unless
-    --devices asks: its program split over host devices hangs in XLA:CPU (README, known
-    issues)."""
+    (`jaxja.devices.use_host_devices`: seeds then run concurrently; which runs use them is
+    `jaxja.devices.seed_devices`'s choice)."""
     from jaxja import devices, distributed
 
     coordinator, _, _ = distributed.settings_from_env(args.coordinator, args.num_processes,
                                                       args.process_id)
-    if coordinator is None and (method != "maddpg" or args.devices is not None):
+    if coordinator is None:
         devices.use_host_devices(num_seeds, args.devices)
 
 
-def _saved_run(args: argparse.Namespace) -> tuple[int, str]:
-    """(seeds, method): the flags', or with --resume the run's own files', when they read."""
-    if not args.resume:
-        return args.seeds, args.method
-    out = pathlib.Path(args.out)
-    try:
-        seeds = int(json.loads((out / "run.json").read_text())["num_seeds"])
-        method = str(json.loads((out / "config.json").read_text())["method"])
-        return seeds, method
-    except (OSError, ValueError, KeyError, TypeError):
-        return 1, args.method  # the run's own checks will name what is wrong
+def _seeds_to_run(args: argparse.Namespace) -> int:
+    """--seeds, or with --resume the run's own (run.json), when it reads."""
+    if args.resume:
+        try:
+            return int(json.loads((pathlib.Path(args.out) / "run.json").read_text())["num_seeds"])
+        except (OSError, ValueError, KeyError, TypeError):
+            return 1  # the run's own checks will name what is wrong
+    return args.seeds
 
 
 def _train_config(args: argparse.Namespace) -> TrainConfig:
@@ -200,7 +196,7 @@ def _train_config(args: argparse.Namespace) -> TrainConfig:
 def _train(args: argparse.Namespace) -> None:
     from jaxja.runner import Run
 
-    _split_host(args, *_saved_run(args))
+    _split_host(args, _seeds_to_run(args))
     _join_processes(args)  # before the config: building an env starts JAX
     config = None if args.resume else _train_config(args)
     if config is not None and run_writes():
@@ -229,7 +225,7 @@ def _train(args: argparse.Namespace) -> None:
 def _sweep(args: argparse.Namespace) -> None:
     from jaxja.sweep import Sweep, parse_grid
 
-    _split_host(args, args.seeds, args.method)
+    _split_host(args, args.seeds)
     _join_processes(args)
     base = grid = None
     if not args.resume:

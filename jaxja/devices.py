@@ -9,6 +9,8 @@ import os
 import jax
 from jax.sharding import NamedSharding, PartitionSpec
 
+from jaxja_envs._xla_flags import backend_started
+
 MAX_HOST_DEVICES = 8
 
 
@@ -34,7 +36,8 @@ def use_host_devices(num_seeds: int, devices: int | None = None) -> int | None:
     jax_num_cpu_devices), or JAX already started (then the devices cannot change)."""
     if "xla_force_host_platform_device_count" in os.environ.get("XLA_FLAGS", ""):
         return None
-    if jax.config.jax_num_cpu_devices not in (-1, None) or _backend_started():
+    # if the private check fails, assume JAX started (change nothing)
+    if jax.config.jax_num_cpu_devices not in (-1, None) or backend_started(default=True):
         return None
     platforms = jax.config.jax_platforms or os.environ.get("JAX_PLATFORMS", "")
     if platforms and "cpu" not in platforms.split(",")[0]:
@@ -45,22 +48,17 @@ def use_host_devices(num_seeds: int, devices: int | None = None) -> int | None:
     return count
 
 
-def _backend_started() -> bool:
-    try:
-        from jax._src import xla_bridge
-
-        return bool(xla_bridge._backends)
-    except Exception:  # private API: if it moves, assume it started (change nothing)
-        return True
-
-
-def seed_devices(num_seeds: int, devices: int | None = None) -> int:
+def seed_devices(num_seeds: int, devices: int | None = None, method: str | None = None) -> int:
     """How many local devices the seeds are split over: `devices`, or (None) all local
-    devices when the seeds divide evenly over them, else the most that do."""
+    devices when the seeds divide evenly over them, else the most that do. MADDPG's default
+    on CPU is one device: its program split over host devices hangs in XLA:CPU (README,
+    known issues)."""
     available = jax.local_device_count()
     if jax.process_count() > 1:
         return _global_devices(num_seeds, devices, available)
     if devices is None:
+        if method == "maddpg" and jax.default_backend() == "cpu":
+            return 1
         return math.gcd(num_seeds, available)
     if not 1 <= devices <= available:
         raise ValueError(f"--devices {devices}: this process has {available} "

@@ -75,7 +75,7 @@ class Run:
             config = config.validate()  # before touching the directory or compiling
             for row in rows or ():
                 check_row_settings(config, {k: v for k, v in row.items() if k != "seed"})
-            seed_devices(num_seeds, devices)
+            seed_devices(num_seeds, devices, config.method)
         # Process 0 checks, reads and locks the directory; its errors reach every process.
         found = distributed.on_writer(lambda: self._prepare(resume, overwrite, read_only))
         self.release = getattr(self, "_release", lambda: None)
@@ -85,7 +85,7 @@ class Run:
             self.rows = rows or default_rows(seed, num_seeds)
             distributed.check_same_settings(dict(config=config.to_json(), rows=self.rows,
                                                  out=str(self.out)))
-            self.num_devices = seed_devices(num_seeds, devices)
+            self.num_devices = seed_devices(num_seeds, devices, config.method)
             if not resume and self.writer:
                 rundir.write_config(self.out, config, num_seeds, seed, rows)
             self.config, self.num_seeds, self.seed = config, num_seeds, seed

@@ -13,19 +13,24 @@ import warnings
 FLAGS = ("--xla_cpu_enable_concurrency_optimized_scheduler=false",)
 
 
+def backend_started(default: bool) -> bool:
+    """Whether a JAX backend has started (after that, flags and device counts are fixed);
+    `default` when JAX's private registry of backends moves."""
+    try:
+        from jax._src import xla_bridge
+
+        return bool(xla_bridge._backends)
+    except Exception:
+        return default
+
+
 def apply() -> None:
     current = os.environ.get("XLA_FLAGS", "")
     missing = [f for f in FLAGS if f.split("=")[0] not in current]
     if not missing:
         return
     os.environ["XLA_FLAGS"] = " ".join([current, *missing]).strip()
-    try:
-        from jax._src import xla_bridge
-
-        started = bool(xla_bridge._backends)
-    except Exception:  # private API: if it moves, assume the backend has not started
-        started = False
-    if started:
+    if backend_started(default=False):
         warnings.warn(
             "jaxja: the JAX CPU backend started before jaxja_envs was imported, so "
             f"XLA_FLAGS={' '.join(missing)} could not be applied; some compiled training "

@@ -7,8 +7,6 @@ import dataclasses
 import pathlib
 from collections.abc import Callable, Iterable
 
-import jax
-
 from jaxja import rundir
 from jaxja.checkpoints import Checkpoints
 from jaxja.study.matrix import RunSpec
@@ -59,11 +57,8 @@ def train_runs(specs: Iterable[RunSpec], out: pathlib.Path, progress: bool = Tru
             if chunks_done(path) >= spec.config.num_chunks:
                 continue
         path.parent.mkdir(parents=True, exist_ok=True)
-        # MADDPG split over CPU host devices hangs in XLA:CPU (README, known issues): one device
-        one = spec.config.method == "maddpg" and jax.default_backend() == "cpu"
         run = Run(None if exists else spec.config, path, num_seeds=spec.seeds,
-                  resume=exists, overwrite=not exists and path.exists(), progress=progress,
-                  devices=1 if one else None)
+                  resume=exists, overwrite=not exists and path.exists(), progress=progress)
         run.train(handle_signals=True,
                   on_chunk=lambda steps, n=spec.seeds: on_steps(steps * n))
         trained.append(spec.name)

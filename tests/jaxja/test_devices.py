@@ -61,10 +61,17 @@ def test_four_devices_train_the_same_as_one(tmp_path):
 
 
 def test_device_counts_that_do_not_fit_are_named_before_anything_is_written(tmp_path):
-    with pytest.raises(ValueError, match="this process has 1"):
-        Run(preset("tiny"), tmp_path / "run", num_seeds=2, devices=2)
+    # the worker may hold host devices already: an in-process `jaxja train --seeds 2` that
+    # started JAX there made them (jaxja.devices.use_host_devices)
+    import jax
+
+    have = jax.local_device_count()
+    with pytest.raises(ValueError, match=f"this process has {have}"):
+        Run(preset("tiny"), tmp_path / "run", num_seeds=2 * (have + 1), devices=have + 1)
     assert not (tmp_path / "run").exists()
-    assert seed_devices(3) == 1  # the default: all local devices the seeds divide over
+    # the default: all local devices the seeds divide over; MADDPG's on CPU: one
+    assert seed_devices(2 * have) == have
+    assert seed_devices(2 * have, method="maddpg") == 1
 
 
 def test_default_uses_the_devices_the_seeds_divide_over(monkeypatch):
