@@ -59,6 +59,7 @@ import jax.numpy as jnp
 from machine import machine  # bench/machine.py (scripts run from bench/)
 
 from jaxja.config import PRESETS, preset
+from jaxja.env_split import ENV_AXIS, run_mesh, split_envs
 
 DEFAULT_JSON = Path(__file__).resolve().parent / "results" / "train_throughput.json"
 METHODS = ("ippo", "attention", "ja", "maddpg")
@@ -166,16 +167,17 @@ def time_calls(step, state, repeats: int) -> tuple[Any, float, list[float]]:
 
 
 # ----- FLOPs -------------------------------------------------------------------------------------
-def ppo_pieces(cfg):
+def ppo_pieces(cfg, axis=None):
     """(learner, update(state) -> (state, metrics), rollout(state), grad(params, batch)): the
-    module-level functions of jaxja/ppo.py wired as make_ppo wires them."""
+    module-level functions of jaxja/ppo.py wired as make_ppo wires them (`axis`: the update
+    of one device's envs, `jaxja.env_split`)."""
     from jaxja.learner import training_env
     from jaxja.ppo import collect_trajectory, loss_grads, make_ppo, ppo_optimizer, ppo_update
 
     learner = make_ppo(cfg)
     env, agents, cfg = training_env(learner.env), learner.agents, learner.config
     tx = ppo_optimizer(cfg)
-    return (learner, lambda s: ppo_update(env, agents, tx, cfg, s),
+    return (learner, lambda s: ppo_update(env, agents, tx, cfg, s, axis=axis),
             lambda s: collect_trajectory(env, agents, cfg.rollout_len, s),
             lambda params, batch: loss_grads(agents.model, cfg, params, batch))
 
@@ -265,13 +267,20 @@ def finish(rec: dict, update_s: float, env_steps: int, num_agents: int, ceiling:
     return rec
 
 
-def work_ppo(name: str, method: str, quick: bool, repeats: int) -> dict:
-    cfg = make_config(name, method, quick)
-    learner, update, _, _ = ppo_pieces(cfg)
+def work_ppo(name: str, method: str, quick: bool, repeats: int, env_devices: int = 1) -> dict:
+    """One seed's update; with `env_devices` > 1 its envs split over that many (host) devices
+    (`jaxja.env_split`, as `jaxja train --env-devices`)."""
+    cfg = make_config(name, method, quick).replace(env_devices=env_devices)
+    split = env_devices > 1
+    learner, update, _, _ = ppo_pieces(cfg, ENV_AXIS if split else None)
     rec = base_record(cfg, name, method, learner.env, 1)
     rec["loadavg"] = load()
     mm_before = matmul_gflops()
     state = block(learner.init(jax.random.PRNGKey(0)))
+    if split:
+        local = update
+        update = split_envs(lambda s, _: local(s), run_mesh(1, env_devices), state)
+        rec["env_devices"] = env_devices
     compiled, lower_s, compile_s = compile_timed(update, state)
     _, first, times = time_calls(lambda s: compiled(s)[0], state, repeats)
     rec["peak_rss_mb"] = peak_rss_mb()  # before the FLOP counting compiles anything else
@@ -389,7 +398,8 @@ def worker(spec: dict) -> list[dict]:
                           spec["seeds"])
     if spec["method"] == "maddpg":
         return [work_maddpg(spec["config"], spec["quick"], spec["repeats"])]
-    return [work_ppo(spec["config"], spec["method"], spec["quick"], spec["repeats"])]
+    return [work_ppo(spec["config"], spec["method"], spec["quick"], spec["repeats"],
+                     spec.get("env_devices", 1))]
 
 
 # ----- the driver -------------------------------------------------------------------------------
@@ -449,7 +459,7 @@ def merge(path: Path, records: list[dict], overwrite: bool) -> list[dict]:
         except (OSError, json.JSONDecodeError):
             old = []
     ident = lambda r: (r.get("config"), r.get("method"), r.get("seeds"),  # noqa: E731
-                       r.get("revision"))
+                       r.get("revision"), r.get("env_devices", 1))
     new = {ident(r) for r in records}
     return [r for r in old if ident(r) not in new] + records
 
@@ -516,15 +526,18 @@ def main(argv: list[str] | None = None) -> int:
                    help="also time git revision REV's own bench on the same work, in turn with "
                         f"ours (configs {', '.join(BASELINE_CONFIG)} only), and print the "
                         "speed-ups")
+    p.add_argument("--env-devices", type=int, default=2, metavar="K",
+                   help="also time each PPO job with one seed's envs split over K host "
+                        "devices (jaxja.env_split; default 2; 1 skips it)")
     p.add_argument("--worker", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
 
     if args.worker:
         spec = json.loads(args.worker)
-        if spec["kind"] == "seeds":  # before JAX starts: a host device per seed
-            from jaxja.devices import use_host_devices
+        if spec["kind"] in ("seeds", "env_split"):  # before JAX starts: a host device per
+            from jaxja.devices import use_host_devices  # seed, or per share of the envs
 
-            use_host_devices(spec["seeds"])
+            use_host_devices(spec.get("seeds", 1), env_devices=spec.get("env_devices", 1))
         records = worker(spec)
         info = machine()
         for r in records:
@@ -566,7 +579,13 @@ def main(argv: list[str] | None = None) -> int:
     print(HEADER, flush=True)
 
     records = list(skipped)
-    jobs = [{"kind": "single", "config": c, "method": m} for c in args.configs for m in methods]
+    jobs = []
+    for c in args.configs:  # each PPO job followed by the same work with its envs split
+        for m in methods:
+            jobs.append({"kind": "single", "config": c, "method": m})
+            if args.env_devices > 1 and m != "maddpg":
+                jobs.append({"kind": "env_split", "config": c, "method": m,
+                             "env_devices": args.env_devices})
     small = next((c for c in ("small", "small6raw") if c in args.configs), None)
     if args.seeds > 1 and small and "ja" in methods:
         jobs.append({"kind": "seeds", "config": small, "method": "ja", "seeds": args.seeds})
@@ -587,6 +606,14 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"  {r['seeds']} seeds in one program: time({r['seeds']}) / time(1) = "
                       f"{r['seed_ratio']:.2f} on one device (1 seed: "
                       f"{r['update_s_1seed']:.3f} s in the same process)", flush=True)
+            single = next((x for x in records if x.get("config") == r.get("config")
+                           and x.get("method") == r.get("method") and x.get("seeds") == 1
+                           and "env_devices" not in x and "revision" not in x
+                           and "update_s" in x), None)
+            if "env_devices" in r and "update_s" in r and single:
+                print(f"  envs split over {r['env_devices']} host devices: "
+                      f"{single['update_s'] / r['update_s']:.2f}x the one-device update "
+                      "(separate processes, in turn)", flush=True)
             if "seed_ratio_devices" in r:
                 print(f"  the same program split over {r['seed_devices']} host devices: "
                       f"{r['seed_ratio_devices']:.2f} (aim for 5 seeds: <= 4)", flush=True)

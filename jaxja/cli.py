@@ -156,26 +156,32 @@ def _join_processes(args: argparse.Namespace) -> None:
         args.coordinator, args.num_processes, args.process_id))
 
 
-def _split_host(args: argparse.Namespace, num_seeds: int) -> None:
-    """One process on CPU: a host device per seed (up to 8), before JAX starts
-    (`jaxja.devices.use_host_devices`: seeds then run concurrently; which runs use them is
-    `jaxja.devices.seed_devices`'s choice)."""
+def _split_host(args: argparse.Namespace, num_seeds: int, env_devices: int = 1) -> None:
+    """One process on CPU: a host device per seed (up to 8), times each seed's env devices,
+    before JAX starts (`jaxja.devices.use_host_devices`: seeds then run concurrently; which
+    runs use them is `jaxja.devices.seed_devices`'s choice)."""
     from jaxja import devices, distributed
 
     coordinator, _, _ = distributed.settings_from_env(args.coordinator, args.num_processes,
                                                       args.process_id)
     if coordinator is None:
-        devices.use_host_devices(num_seeds, args.devices)
+        devices.use_host_devices(num_seeds, args.devices, env_devices)
 
 
-def _seeds_to_run(args: argparse.Namespace) -> int:
-    """--seeds, or with --resume the run's own (run.json), when it reads."""
-    if args.resume:
-        try:
-            return int(json.loads((pathlib.Path(args.out) / "run.json").read_text())["num_seeds"])
-        except (OSError, ValueError, KeyError, TypeError):
-            return 1  # the run's own checks will name what is wrong
-    return args.seeds
+def _run_layout(args: argparse.Namespace) -> tuple[int, int]:
+    """(seeds, env devices per seed): the flags', or with --resume the run's own (run.json,
+    config.json), when they read."""
+    if not args.resume:
+        return args.seeds, args.env_devices or 1
+    out = pathlib.Path(args.out)
+    try:
+        seeds = int(json.loads((out / "run.json").read_text())["num_seeds"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return 1, 1  # the run's own checks will name what is wrong
+    try:
+        return seeds, int(json.loads((out / "config.json").read_text()).get("env_devices", 1))
+    except (OSError, ValueError, TypeError, AttributeError):
+        return seeds, 1
 
 
 def _train_config(args: argparse.Namespace) -> TrainConfig:
@@ -196,7 +202,7 @@ def _train_config(args: argparse.Namespace) -> TrainConfig:
 def _train(args: argparse.Namespace) -> None:
     from jaxja.runner import Run
 
-    _split_host(args, _seeds_to_run(args))
+    _split_host(args, *_run_layout(args))
     _join_processes(args)  # before the config: building an env starts JAX
     config = None if args.resume else _train_config(args)
     if config is not None and run_writes():
@@ -225,7 +231,7 @@ def _train(args: argparse.Namespace) -> None:
 def _sweep(args: argparse.Namespace) -> None:
     from jaxja.sweep import Sweep, parse_grid
 
-    _split_host(args, args.seeds)
+    _split_host(args, args.seeds, args.env_devices or 1)
     _join_processes(args)
     base = grid = None
     if not args.resume:

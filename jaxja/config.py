@@ -27,6 +27,9 @@ class TrainConfig:
     total_steps: int = setting(200_000, "env steps per seed")
     num_envs: int = setting(32, "envs stepped in parallel per seed")
     rollout_len: int = setting(64, "env steps per env in one update")
+    env_devices: int = setting(1, "devices each seed's envs are split over (PPO, data-"
+                               "parallel: every device steps and learns from its share of "
+                               "the envs, gradients averaged)")
     # PPO
     num_epochs: int = setting(4, "PPO epochs per update")
     num_minibatches: int = setting(4, "minibatches of whole sequences per epoch")
@@ -101,7 +104,8 @@ class TrainConfig:
         if self.aggregation not in AGGREGATIONS:
             raise ValueError(
                 f"aggregation={self.aggregation!r}: allowed {', '.join(AGGREGATIONS)}")
-        for name in ("total_steps", "num_envs", "rollout_len", "num_epochs", "num_minibatches",
+        for name in ("total_steps", "num_envs", "rollout_len", "env_devices", "num_epochs",
+                     "num_minibatches",
                      "eval_every", "eval_episodes", "maddpg_buffer_episodes",
                      "maddpg_batch_size", "maddpg_train_every"):
             value = getattr(self, name)
@@ -122,6 +126,7 @@ class TrainConfig:
                 f"num_envs={self.num_envs} is not divisible into num_minibatches="
                 f"{self.num_minibatches} minibatches of whole sequences; choose num_envs a "
                 "multiple of num_minibatches")
+        self._validate_env_devices()
         if self.eval_every < self.steps_per_update:
             raise ValueError(
                 f"eval_every={self.eval_every} is shorter than one update "
@@ -132,6 +137,19 @@ class TrainConfig:
         if self.method in ("attention", "ja") and env.num_agents < 2 and self.method == "ja":
             raise ValueError("method 'ja' needs at least 2 agents to compare attention")
         return self
+
+    def _validate_env_devices(self) -> None:
+        if self.env_devices == 1:
+            return
+        if self.method == "maddpg":
+            raise ValueError(f"env_devices={self.env_devices}: MADDPG does not split its "
+                             "envs over devices; use env_devices=1 (seeds still split)")
+        share = self.env_devices * self.num_minibatches
+        if self.num_envs % share:
+            raise ValueError(
+                f"num_envs={self.num_envs} does not split over env_devices="
+                f"{self.env_devices} into num_minibatches={self.num_minibatches} "
+                f"minibatches each: choose num_envs a multiple of {share}")
 
     def _validate_experts(self, num_agents: int) -> None:
         if not self.experts:

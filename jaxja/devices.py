@@ -9,20 +9,25 @@ import os
 import jax
 from jax.sharding import NamedSharding, PartitionSpec
 
+from jaxja.env_split import run_mesh
 from jaxja_envs._xla_flags import backend_started
 
 MAX_HOST_DEVICES = 8
 
 
-def host_devices_for(num_seeds: int, devices: int | None = None) -> int:
-    """How many host devices `use_host_devices` asks for: `devices`, or the largest divisor
-    of `num_seeds` up to MAX_HOST_DEVICES."""
-    if devices is not None:
-        return max(1, devices)
-    return max(d for d in range(1, MAX_HOST_DEVICES + 1) if num_seeds % d == 0)
+def host_devices_for(num_seeds: int, devices: int | None = None, env_devices: int = 1) -> int:
+    """How many host devices `use_host_devices` asks for: `devices` (or, when None, the
+    largest divisor of `num_seeds` that keeps the total within MAX_HOST_DEVICES) seed
+    devices, times `env_devices`."""
+    env_devices = max(1, env_devices)
+    if devices is None:
+        devices = max(d for d in range(1, max(1, MAX_HOST_DEVICES // env_devices) + 1)
+                      if num_seeds % d == 0)
+    return max(1, devices) * env_devices
 
 
-def use_host_devices(num_seeds: int, devices: int | None = None) -> int | None:
+def use_host_devices(num_seeds: int, devices: int | None = None,
+                     env_devices: int = 1) -> int | None:
     """Before JAX starts: split the CPU into as many JAX devices as a run of `num_seeds`
     seeds can use (`host_devices_for`), so that its seeds run concurrently.
 
@@ -42,18 +47,27 @@ def use_host_devices(num_seeds: int, devices: int | None = None) -> int | None:
     platforms = jax.config.jax_platforms or os.environ.get("JAX_PLATFORMS", "")
     if platforms and "cpu" not in platforms.split(",")[0]:
         return None
-    count = host_devices_for(num_seeds, devices)
+    count = host_devices_for(num_seeds, devices, env_devices)
     if count > 1:
         jax.config.update("jax_num_cpu_devices", count)
     return count
 
 
-def seed_devices(num_seeds: int, devices: int | None = None, method: str | None = None) -> int:
+def seed_devices(num_seeds: int, devices: int | None = None, method: str | None = None,
+                 env_devices: int = 1) -> int:
     """How many local devices the seeds are split over: `devices`, or (None) all local
-    devices when the seeds divide evenly over them, else the most that do. MADDPG's default
-    on CPU is one device: its program split over host devices hangs in XLA:CPU (README,
-    known issues)."""
-    available = jax.local_device_count()
+    devices when the seeds divide evenly over them, else the most that do; each of them
+    with `env_devices` devices for its envs (`jaxja.env_split`). MADDPG's default on CPU is
+    one device: its program split over host devices hangs in XLA:CPU (README, known
+    issues)."""
+    have = jax.local_device_count()
+    available = have // env_devices
+    if env_devices > 1 and jax.process_count() > 1:
+        raise ValueError(f"env_devices={env_devices}: splitting a seed's envs is for one "
+                         "process; with several processes use env_devices=1")
+    if available < 1:
+        raise ValueError(f"env_devices={env_devices}: this process has {have} "
+                         f"{jax.default_backend()} device(s); use 1..{have}")
     if jax.process_count() > 1:
         return _global_devices(num_seeds, devices, available)
     if devices is None:
@@ -61,8 +75,9 @@ def seed_devices(num_seeds: int, devices: int | None = None, method: str | None 
             return 1
         return math.gcd(num_seeds, available)
     if not 1 <= devices <= available:
-        raise ValueError(f"--devices {devices}: this process has {available} "
-                         f"{jax.default_backend()} device(s); use 1..{available}")
+        per = f" for {env_devices} env devices each" if env_devices > 1 else ""
+        raise ValueError(f"--devices {devices}: this process has {have} "
+                         f"{jax.default_backend()} device(s){per}; use 1..{available}")
     if num_seeds % devices:
         fits = [d for d in range(1, available + 1) if num_seeds % d == 0]
         raise ValueError(f"{num_seeds} seeds do not divide evenly over {devices} devices: "
@@ -82,17 +97,17 @@ def _global_devices(num_seeds: int, devices: int | None, available: int) -> int:
     return total
 
 
-def seed_sharding(num_devices: int) -> NamedSharding:
+def seed_sharding(num_devices: int, env_devices: int = 1) -> NamedSharding:
     """Leading (seed) axis split over the first `num_devices` local devices (with several
-    processes: over every process's devices, process 0's first)."""
+    processes: over every process's devices, process 0's first), on a (seed, env) mesh whose
+    env axis (`env_devices` per seed) the PPO update splits each seed's envs over."""
     # Auto axes: XLA propagates the split through the vmapped program (Explicit axes would
     # put the sharding in every array's type and reject reshapes across it).
-    mesh = jax.make_mesh((num_devices,), ("seed",), devices=_mesh_devices(num_devices),
-                         axis_types=(jax.sharding.AxisType.Auto,))
-    return NamedSharding(mesh, PartitionSpec("seed"))
+    return NamedSharding(run_mesh(num_devices, env_devices, _mesh_devices()),
+                         PartitionSpec("seed"))
 
 
-def _mesh_devices(num_devices: int) -> list:
+def _mesh_devices() -> list:
     if jax.process_count() > 1:
         return sorted(jax.devices(), key=lambda d: (d.process_index, d.id))
-    return jax.local_devices()[:num_devices]
+    return jax.local_devices()

@@ -33,13 +33,14 @@ class Learner(NamedTuple):
     policy_params: Callable[[Any], Any]  # state -> the parameters greedy evaluation uses
 
 
-def make_learner(config: TrainConfig) -> Learner:
-    """The learner of `config.method`: recurrent PPO (ippo, attention, ja) or MADDPG."""
+def make_learner(config: TrainConfig, mesh: Any = None) -> Learner:
+    """The learner of `config.method`: recurrent PPO (ippo, attention, ja) or MADDPG. `mesh`
+    (seed, env): where a PPO update splits each seed's envs (`jaxja.env_split`)."""
     if config.method == "maddpg":
         from jaxja.maddpg import make_maddpg
         return make_maddpg(config)
     from jaxja.ppo import make_ppo
-    return make_ppo(config)
+    return make_ppo(config, mesh)
 
 
 def training_env(env: Any) -> Any:

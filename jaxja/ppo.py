@@ -23,7 +23,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from jaxja import bonus
+from jaxja import bonus, env_split
 from jaxja.agents_io import add_time, agent_major
 from jaxja.config import TrainConfig
 from jaxja.evaluation import make_evaluate
@@ -211,15 +211,19 @@ def select_envs(batch: Batch, idx: jax.Array) -> Batch:
 
 
 def run_epochs(model: Any, tx: optax.GradientTransformation, config: TrainConfig, params: Any,
-               opt_state: Any, data: Batch, key: jax.Array) -> tuple[Any, Any, Metrics]:
+               opt_state: Any, data: Batch, key: jax.Array,
+               axis: str | None = None) -> tuple[Any, Any, Metrics]:
     """`num_epochs` passes over the envs' sequences in `num_minibatches` random minibatches,
-    one Adam step each; the loss terms come out stacked [epochs, minibatches]."""
+    one Adam step each; the loss terms come out stacked [epochs, minibatches]. Under `axis`
+    (`jaxja.env_split`) `data` is one device's envs and the gradients are averaged over it."""
     num_envs = data.starts.shape[1]
     mb = num_envs // config.num_minibatches
 
     def minibatch(carry, idx):
         params, opt_state = carry
         grads, aux = loss_grads(model, config, params, select_envs(data, idx))
+        if axis is not None:
+            grads = jax.lax.pmean(grads, axis)
         updates, opt_state = jax.vmap(tx.update)(grads, opt_state, params)
         return (optax.apply_updates(params, updates), opt_state), aux
 
@@ -233,12 +237,19 @@ def run_epochs(model: Any, tx: optax.GradientTransformation, config: TrainConfig
 
 
 def ppo_update(env: Any, agents: Agents, tx: optax.GradientTransformation, config: TrainConfig,
-               state: PPOState, _: Any = None,
-               experts: Experts | None = None) -> tuple[PPOState, Metrics]:
+               state: PPOState, _: Any = None, experts: Experts | None = None,
+               axis: str | None = None) -> tuple[PPOState, Metrics]:
     """One update: collect, add the bonus, advantages, epochs of minibatches; experts' rows
-    of the parameters and optimiser state are put back as they were."""
+    of the parameters and optimiser state are put back as they were. Under `axis`
+    (`jaxja.env_split`) `state` holds one device's envs."""
     start = state
+    if axis is not None:  # every device draws its own randomness; all carry on one key
+        next_key, k_device = jax.random.split(state.key)
+        state = state._replace(key=jax.random.fold_in(k_device, jax.lax.axis_index(axis)))
     state, traj = collect_trajectory(env, agents, config.rollout_len, state)
+    if axis is not None:  # the env steps of every device's envs
+        taken = (state.env_steps - start.env_steps) * jax.lax.psum(1, axis)
+        state = state._replace(env_steps=start.env_steps + taken)
     train = add_bonus(config, traj, start.env_steps)
     last_values = agents.value(state.params, state.carry, add_time(agent_major(state.obs)),
                                state.starts[None])
@@ -247,7 +258,7 @@ def ppo_update(env: Any, agents: Agents, tx: optax.GradientTransformation, confi
                  log_probs=traj.log_probs, values=traj.values, advantages=adv, targets=targets)
     key, k_epochs = jax.random.split(state.key)
     params, opt_state, aux = run_epochs(agents.model, tx, config, state.params, state.opt_state,
-                                        data, k_epochs)
+                                        data, k_epochs, axis)
     if experts is not None:
         params, opt_state = keep_frozen(experts.frozen, (params, opt_state),
                                         (state.params, state.opt_state))
@@ -258,6 +269,8 @@ def ppo_update(env: Any, agents: Agents, tx: optax.GradientTransformation, confi
                    divergence=train.divergence, beta=train.beta,
                    env_reward=traj.rewards.sum(0).mean(), loss_finite=finite,
                    reward_finite=jnp.isfinite(traj.rewards).all())
+    if axis is not None:
+        metrics, key = env_split.reduce_metrics(metrics, axis), next_key
     state = state._replace(params=params, opt_state=opt_state, key=key,
                            updates=state.updates + 1)
     return state, metrics
@@ -268,15 +281,17 @@ def ppo_optimizer(config: TrainConfig) -> optax.GradientTransformation:
     return make_optimizer(config.lr, config.max_grad_norm, eps=1e-5)
 
 
-def make_ppo(config: TrainConfig) -> Learner:
+def make_ppo(config: TrainConfig, mesh: Any = None) -> Learner:
+    """The PPO learner; with `config.env_devices` > 1 its updates split each seed's envs over
+    the "env" axis of `mesh` (default: the first env_devices local devices)."""
     config = config.validate()
     base_env = config.make_env()
     env = training_env(base_env)
     agents = Agents(config.method, config.net, base_env.num_agents)
     tx = ppo_optimizer(config)
     init = functools.partial(init_state, env, agents, tx, config.num_envs)
-    like = jax.eval_shape(init, jax.random.PRNGKey(0)).params
-    experts = load_experts(config, base_env.num_agents, like)
+    state_like = jax.eval_shape(init, jax.random.PRNGKey(0))
+    experts = load_experts(config, base_env.num_agents, state_like.params)
     evaluate = make_evaluate(base_env, agents, config.eval_episodes, config.divergence,
                              config.aggregation, config.clip_threshold)
     policy_params = lambda s: s.params  # noqa: E731
@@ -286,6 +301,10 @@ def make_ppo(config: TrainConfig) -> Learner:
         cfg = with_hparams(config, hp)
         update = functools.partial(ppo_update, env, agents, ppo_optimizer(cfg), cfg,
                                    experts=experts)
+        if config.env_devices > 1:
+            update = env_split.split_envs(
+                functools.partial(update, axis=env_split.ENV_AXIS),
+                mesh or env_split.run_mesh(1, config.env_devices), state_like)
         return run_chunk(update, evaluate, policy_params, config.updates_per_chunk, state,
                          nan_mean=("ja_bonus", "divergence"))
 

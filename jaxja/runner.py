@@ -75,7 +75,7 @@ class Run:
             config = config.validate()  # before touching the directory or compiling
             for row in rows or ():
                 check_row_settings(config, {k: v for k, v in row.items() if k != "seed"})
-            seed_devices(num_seeds, devices, config.method)
+            seed_devices(num_seeds, devices, config.method, config.env_devices)
         # Process 0 checks, reads and locks the directory; its errors reach every process.
         found = distributed.on_writer(lambda: self._prepare(resume, overwrite, read_only))
         self.release = getattr(self, "_release", lambda: None)
@@ -85,12 +85,15 @@ class Run:
             self.rows = rows or default_rows(seed, num_seeds)
             distributed.check_same_settings(dict(config=config.to_json(), rows=self.rows,
                                                  out=str(self.out)))
-            self.num_devices = seed_devices(num_seeds, devices, config.method)
+            self.num_devices = seed_devices(num_seeds, devices, config.method,
+                                            config.env_devices)
+            # Every leaf of the state and the metrics has the seed axis first: split it.
+            self.sharding = seed_sharding(self.num_devices, config.env_devices)
             if not resume and self.writer:
                 rundir.write_config(self.out, config, num_seeds, seed, rows)
             self.config, self.num_seeds, self.seed = config, num_seeds, seed
             self.progress = progress and distributed.is_writer()
-            self.learner = make_learner(config)
+            self.learner = make_learner(config, self.sharding.mesh)
             self.checkpoints = Checkpoints(self.out) if distributed.is_writer() else None
             self.tensorboard = None  # jaxja/logging_tb.py: RUN/tensorboard/seed_N/
             if tensorboard and self.writer:
@@ -101,8 +104,6 @@ class Run:
         except BaseException:
             self.release()
             raise
-        # Every leaf of the state and the metrics has the seed axis first: split it.
-        self.sharding = seed_sharding(self.num_devices)
         self._init = jax.jit(jax.vmap(self.learner.init), out_shardings=self.sharding)
         self._chunk = jax.jit(jax.vmap(self.learner.chunk), in_shardings=self.sharding,
                               out_shardings=self.sharding)
@@ -218,7 +219,9 @@ class Run:
             bar.write(f"compiled one chunk ({self.config.updates_per_chunk} updates + "
                       f"evaluation) for {self.num_seeds} seed(s) in {self.compile_seconds:.1f} s"
                       + (f", seeds split over {self.num_devices} devices"
-                         if self.num_devices > 1 else ""))
+                         if self.num_devices > 1 else "")
+                      + (f", each seed's envs over {self.config.env_devices} devices"
+                         if self.config.env_devices > 1 else ""))
         return step
 
     def _interrupted(self, stop: Any, chunks_done: int, busy: bool) -> RunInterrupted:

@@ -15,8 +15,8 @@ from jaxja.runner import NonFiniteLossError, Run
 def test_non_finite_loss_stops_and_keeps_the_last_good_checkpoint(tmp_path, monkeypatch):
     real = runner_mod.make_learner
 
-    def poisoned(config):
-        learner = real(config)
+    def poisoned(config, mesh=None):
+        learner = real(config, mesh)
 
         def chunk(state, hp=None):
             state, metrics = learner.chunk(state, hp)
