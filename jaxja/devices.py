@@ -67,7 +67,8 @@ def seed_devices(num_seeds: int, devices: int | None = None, method: str | None 
                          "process; with several processes use env_devices=1")
     if available < 1:
         raise ValueError(f"env_devices={env_devices}: this process has {have} "
-                         f"{jax.default_backend()} device(s); use 1..{have}")
+                         f"{jax.default_backend()} device(s); use env_devices 1..{have} (on "
+                         "CPU `jaxja train` makes the host devices itself)")
     if jax.process_count() > 1:
         return _global_devices(num_seeds, devices, available)
     if devices is None:

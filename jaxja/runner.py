@@ -85,10 +85,11 @@ class Run:
             self.rows = rows or default_rows(seed, num_seeds)
             distributed.check_same_settings(dict(config=config.to_json(), rows=self.rows,
                                                  out=str(self.out)))
-            self.num_devices = seed_devices(num_seeds, devices, config.method,
-                                            config.env_devices)
+            # reading a run (evaluation, pictures) runs no update: its envs need no split
+            env_devices = 1 if read_only else config.env_devices
+            self.num_devices = seed_devices(num_seeds, devices, config.method, env_devices)
             # Every leaf of the state and the metrics has the seed axis first: split it.
-            self.sharding = seed_sharding(self.num_devices, config.env_devices)
+            self.sharding = seed_sharding(self.num_devices, env_devices)
             if not resume and self.writer:
                 rundir.write_config(self.out, config, num_seeds, seed, rows)
             self.config, self.num_seeds, self.seed = config, num_seeds, seed

@@ -1,7 +1,8 @@
 """One seed's envs split over devices (jaxja/env_split.py): the data-parallel update is Adam on
 the mean of the devices' gradients, counts every device's env steps, keeps one key and one
 set of parameters; on 2 host devices it computes what its emulation under `vmap` computes,
-and a split run resumes bitwise. Bad layouts fail before anything compiles.
+and a split run resumes bitwise and can be evaluated in a process of one device. Bad layouts
+fail before anything compiles.
 
 The emulation: `jax.vmap(..., axis_name="env")` over the state cut into K shards runs the
 same collectives (pmean, psum, axis_index) as `shard_map` over K devices.
@@ -207,3 +208,10 @@ def test_two_host_devices_compute_what_the_emulation_computes_and_resume_bitwise
                          capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
     assert "same" in out.stdout
+    # regression: a split run could not be evaluated in a process of one device
+    env = {**os.environ, "JAX_PLATFORMS": "cpu"}
+    out = subprocess.run([sys.executable, "-m", "jaxja", "eval", "--run", str(tmp_path / "whole"),
+                          "--episodes", "2"], env=env, capture_output=True, text=True,
+                         timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert (tmp_path / "whole" / "eval-Meetup.json").exists()
