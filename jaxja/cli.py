@@ -184,6 +184,17 @@ def _run_layout(args: argparse.Namespace) -> tuple[int, int]:
         return seeds, 1
 
 
+def _sweep_layout(args: argparse.Namespace) -> tuple[int, int]:
+    """(seeds, env devices per seed) of a sweep: the flags', or with --resume its sweep.json's."""
+    if not args.resume:
+        return args.seeds, args.env_devices or 1
+    try:
+        found = json.loads((pathlib.Path(args.out) / "sweep.json").read_text())
+        return int(found["num_seeds"]), int(found["config"].get("env_devices", 1))
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return args.seeds, 1  # the sweep's own checks will name what is wrong
+
+
 def _train_config(args: argparse.Namespace) -> TrainConfig:
     """The preset, then the flags given on top of it."""
     base = preset_settings(args.preset, args.env, args.method)
@@ -231,7 +242,7 @@ def _train(args: argparse.Namespace) -> None:
 def _sweep(args: argparse.Namespace) -> None:
     from jaxja.sweep import Sweep, parse_grid
 
-    _split_host(args, args.seeds, args.env_devices or 1)
+    _split_host(args, *_sweep_layout(args))
     _join_processes(args)
     base = grid = None
     if not args.resume:

@@ -167,6 +167,15 @@ def test_resume_reads_the_runs_own_env_devices(tmp_path):
     assert _run_layout(args) == (4, 2)
 
 
+def test_a_resumed_sweep_reads_its_own_env_devices(tmp_path):
+    from jaxja.cli import _parser, _sweep_layout
+
+    (tmp_path / "sweep.json").write_text(json.dumps({"num_seeds": 2, "seed": 0, "grid": {},
+                                                     "config": {"env_devices": 2}}))
+    args = _parser().parse_args(["sweep", "--out", str(tmp_path), "--resume"])
+    assert _sweep_layout(args) == (2, 2)
+
+
 # On 2 host devices (set before JAX starts): shard_map computes what the emulation computes,
 # and a split run stopped after one chunk and resumed ends where an unbroken one does.
 TWO_DEVICES = textwrap.dedent("""
