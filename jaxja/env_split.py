@@ -23,11 +23,10 @@ import jax.numpy as jnp
 from jax.sharding import Mesh
 from jax.sharding import PartitionSpec as P
 
+from jaxja.learner import FLAG_METRICS, SUMMED_METRICS
+
 ENV_AXIS = "env"
 SEED_AXIS = "seed"
-# Metrics of an update that add up over the devices' envs; flags hold only if they hold on all.
-_SUMMED = ("train_return_sum", "train_episodes")
-_ALL = ("loss_finite", "reward_finite")
 
 
 def run_mesh(seed_devices: int, env_devices: int = 1, devices: list | None = None) -> Mesh:
@@ -48,9 +47,9 @@ def reduce_metrics(metrics: dict[str, jax.Array], axis: str) -> dict[str, jax.Ar
     """One update's metrics over the devices of `axis`: sums added, flags and-ed, means
     averaged."""
     def reduce(name: str, value: jax.Array) -> jax.Array:
-        if name in _SUMMED:
+        if name in SUMMED_METRICS:
             return jax.lax.psum(value, axis)
-        if name in _ALL:
+        if name in FLAG_METRICS:
             return jax.lax.pmin(value.astype(jnp.int32), axis).astype(bool)
         return jax.lax.pmean(value, axis)
 

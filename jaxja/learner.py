@@ -19,8 +19,12 @@ from jaxja.config import TrainConfig
 
 Metrics = dict[str, jax.Array]
 
-# Per-update metrics the chunk summary turns into its own (not averaged as they are).
-_SUMMED = ("train_return_sum", "train_episodes", "loss_finite", "reward_finite")
+# Per-update metrics that add up (over a chunk's updates, or over the devices of an update
+# split by jaxja.env_split) and flags that hold only where they hold on every one; the chunk
+# summary turns them into its own (not averaged as they are).
+SUMMED_METRICS = ("train_return_sum", "train_episodes")
+FLAG_METRICS = ("loss_finite", "reward_finite")
+_SUMMED = SUMMED_METRICS + FLAG_METRICS
 
 
 class Learner(NamedTuple):
