@@ -13,6 +13,7 @@ from jaxja.nets.config import NetConfig
 
 METHODS = ("ippo", "attention", "ja", "maddpg")
 MADDPG_CRITICS = ("action_input", "per_action")
+MADDPG_TARGET_ACTIONS = ("sample", "greedy")
 DIVERGENCES = ("jsd", "kl", "clipped_jsd")
 AGGREGATIONS = ("shared", "per_agent")
 
@@ -61,6 +62,11 @@ class TrainConfig:
     maddpg_critic: str = setting("action_input", "MADDPG critics: every agent's action an "
                                  "input (openai/maddpg) or a value per own action "
                                  "(per_action)", MADDPG_CRITICS)
+    maddpg_target_actions: str = setting("sample", "MADDPG critic targets' next actions: "
+                                         "Gumbel-softmax samples of the target actors "
+                                         "(openai/maddpg) or their argmax (greedy, as "
+                                         "DDPG's deterministic target policy)",
+                                         MADDPG_TARGET_ACTIONS)
     maddpg_ent_coef: float = setting(0.0, "MADDPG actors' entropy bonus (0: none, as "
                                      "openai/maddpg)")
     # experts (the paper's section 5.3): frozen agents loaded from another run
@@ -101,6 +107,9 @@ class TrainConfig:
         if self.maddpg_critic not in MADDPG_CRITICS:
             raise ValueError(f"maddpg_critic={self.maddpg_critic!r}: allowed "
                              f"{', '.join(MADDPG_CRITICS)}")
+        if self.maddpg_target_actions not in MADDPG_TARGET_ACTIONS:
+            raise ValueError(f"maddpg_target_actions={self.maddpg_target_actions!r}: allowed "
+                             f"{', '.join(MADDPG_TARGET_ACTIONS)}")
         if self.aggregation not in AGGREGATIONS:
             raise ValueError(
                 f"aggregation={self.aggregation!r}: allowed {', '.join(AGGREGATIONS)}")

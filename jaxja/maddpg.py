@@ -14,7 +14,8 @@
   openai/maddpg), or the other agents' action vectors and a value per own action
   (`"per_action"`: Q_i = sum_k a_i[k] q_ik, so the own action's effect is an output).
   Critic loss: (Q_i(s, a) - y_i)^2, y_i = r_i + gamma (1 - terminated) Q'_i(s', a'), where a'_j
-  is a hard Gumbel-softmax sample of target actor j on s' and a the buffer's one-hot actions.
+  is a hard Gumbel-softmax sample of target actor j on s' (its argmax with
+  `maddpg_target_actions="greedy"`) and a the buffer's one-hot actions.
   Time-outs bootstrap from their final observation (stored as s'); terminations do not.
   Actor loss: -Q_i(s, a_1..a_i(relaxed)..a_A) + 1e-3 mean(logits^2) (openai/maddpg's logit
   regulariser) - maddpg_ent_coef * H(pi_i) (0 by default, as openai/maddpg), the other
@@ -202,6 +203,15 @@ def actor_loss(nets: Nets, temperature: float, ent_coef: float, params: Any,
     return -q.mean() + LOGIT_REG * jnp.mean(logits ** 2) - ent_coef * entropy(logits).mean()
 
 
+def target_actions(key: jax.Array, logits: jax.Array, config: TrainConfig) -> jax.Array:
+    """The target actors' one-hot next actions: a hard Gumbel-softmax sample, or the argmax
+    (`maddpg_target_actions="greedy"`: the critics then value the greedy policy, which is the
+    one evaluated; with samples, an action that stalls the greedy actor costs one step)."""
+    if config.maddpg_target_actions == "greedy":
+        return jax.nn.one_hot(jnp.argmax(logits, -1), logits.shape[-1], dtype=logits.dtype)
+    return gumbel_softmax(key, logits, config.maddpg_gumbel_temperature)
+
+
 def targets_of(nets: Nets, config: TrainConfig, st: MADDPGState, batch: replay.Transition,
                key: jax.Array) -> jax.Array:
     """y [A, B] from the target actors' hard samples on s' and the target critics."""
@@ -210,7 +220,7 @@ def targets_of(nets: Nets, config: TrainConfig, st: MADDPGState, batch: replay.T
     next_logits = nets.agents.logits(st.target_actor_params, next_image,
                                      next_scal.swapaxes(0, 1), nxt.position.swapaxes(0, 1),
                                      nxt.direction.swapaxes(0, 1))  # [A, B, n]
-    next_actions = gumbel_softmax(key, next_logits, config.maddpg_gumbel_temperature)
+    next_actions = target_actions(key, next_logits, config)
     next_q = critic_q(nets, st.target_critic_params, next_image, next_scal,
                       next_actions.swapaxes(0, 1), nxt)
     return critic_targets(batch.rewards.T, batch.terminated[None], next_q, config.gamma)

@@ -17,6 +17,7 @@ from jaxja.maddpg import (
     gumbel_softmax,
     make_maddpg,
     polyak,
+    target_actions,
 )
 from jaxja.nets.config import NetConfig
 from jaxja_envs import Observation
@@ -198,6 +199,26 @@ def test_replay_samples_only_written_slots():
                                   np.asarray(buf.data.obs.image)[labels - 1])
 
 
+@pytest.mark.parametrize("mode", ["sample", "greedy"])
+def test_target_actions_greedy_is_the_argmax_sample_follows_softmax(mode):
+    # greedy: the critics value the policy that the evaluation runs (argmax, every key alike);
+    # sample: one-hot draws whose frequencies are softmax(logits)
+    config = TrainConfig(method="maddpg", maddpg_target_actions=mode).validate()
+    keys = jax.random.split(jax.random.key(3), 4000)
+    draws = np.asarray(jax.vmap(lambda k: target_actions(k, LOGITS, config))(keys))
+    np.testing.assert_array_equal(draws.sum(-1), 1.0)
+    freq = draws.mean(0)
+    if mode == "greedy":
+        np.testing.assert_array_equal(freq, np.eye(5)[np.argmax(LOGITS, -1)])
+    else:
+        np.testing.assert_allclose(freq, jax.nn.softmax(LOGITS, -1), atol=0.03)
+
+
+def test_target_actions_setting_is_checked():
+    with pytest.raises(ValueError, match="maddpg_target_actions='argmax': allowed sample, greedy"):
+        TrainConfig(method="maddpg", maddpg_target_actions="argmax").validate()
+
+
 # ----- the learner ------------------------------------------------------------------------------
 TINY_NET = NetConfig(conv_filters=4, num_heads=1, head_dim=4, scalar_fc=2, lstm_size=8,
                      fc_sizes=(8,))
@@ -215,8 +236,9 @@ SEEING = TINY.replace(net=dataclasses.replace(
 PER_ACTION = SEEING.replace(maddpg_critic="per_action")
 
 
-@pytest.mark.parametrize("config", [TINY, SEEING, PER_ACTION],
-                         ids=["raw", "input-options", "per-action-critic"])
+@pytest.mark.parametrize("config", [TINY, SEEING, PER_ACTION,
+                                    PER_ACTION.replace(maddpg_target_actions="greedy")],
+                         ids=["raw", "input-options", "per-action-critic", "greedy-targets"])
 def test_learner_shapes_and_metrics(config):
     # regression: with the per-agent input options, the evaluation's sampled actions called
     # the actors without the agents' positions (a conv kernel shape error)
