@@ -27,6 +27,7 @@ import json
 import os
 import time
 from pathlib import Path
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -62,16 +63,31 @@ def best_of(fn, args, repeats: int) -> float:
     return best
 
 
-def profile(name: str, method: str, repeats: int) -> dict:
+class UpdateInputs(NamedTuple):
+    """What the parts of one update read: made by running the update's own pieces once."""
+
+    cfg: Any
+    learner: Any
+    env: Any  # the auto-resetting training env
+    state: Any
+    after: Any  # the state after the rollout
+    traj: Any
+    rewards: Any
+    data: Batch  # the whole update's batch
+    minibatch: Batch  # its first minibatch
+    bootstrap_gae: Any  # (state after, traj, rewards) -> (advantages, targets)
+
+
+def update_inputs(name: str, method: str) -> UpdateInputs:
+    """The `name` config's learner, a fresh state, one rollout and its batch."""
+    from jaxja.learner import training_env
+
     cfg = make_config(name, method, quick=False)
     learner = make_ppo(cfg)
-    env, agents = learner.env, learner.agents
-    from jaxja.learner import training_env
-    tenv = training_env(env)
-    tx = ppo_optimizer(cfg)
+    agents, tenv = learner.agents, training_env(learner.env)
     state = jax.jit(learner.init)(jax.random.PRNGKey(0))
-    collect = jax.jit(functools.partial(collect_trajectory, tenv, agents, cfg.rollout_len))
-    after, traj = collect(state)
+    after, traj = jax.jit(functools.partial(collect_trajectory, tenv, agents,
+                                            cfg.rollout_len))(state)
     rewards = jax.jit(functools.partial(add_bonus, cfg))(traj, state.env_steps)
 
     def bootstrap_gae(st, traj, rewards):
@@ -81,6 +97,16 @@ def profile(name: str, method: str, repeats: int) -> dict:
     data = Batch(carry0=state.carry, obs=traj.obs, starts=traj.starts, actions=traj.actions,
                  log_probs=traj.log_probs, values=traj.values, advantages=adv, targets=targets)
     mb = select_envs(data, jnp.arange(cfg.num_envs // cfg.num_minibatches))
+    return UpdateInputs(cfg, learner, tenv, state, after, traj, rewards, data, mb,
+                        bootstrap_gae)
+
+
+def profile(name: str, method: str, repeats: int) -> dict:
+    cfg, learner, tenv, state, after, traj, rewards, data, mb, bootstrap_gae = update_inputs(
+        name, method)
+    env, agents = learner.env, learner.agents
+    tx = ppo_optimizer(cfg)
+    collect = jax.jit(functools.partial(collect_trajectory, tenv, agents, cfg.rollout_len))
     forward = jax.vmap(functools.partial(ppo_loss, agents.model, cfg),
                        in_axes=(0, Batch(0, 0, None, 0, 0, 0, 0, 0)))
     grads, _ = jax.jit(functools.partial(loss_grads, agents.model, cfg))(state.params, mb)

@@ -288,22 +288,26 @@ def maddpg_update(nets: Nets, env: Any, config: TrainConfig, state: MADDPGState,
     return state._replace(updates=state.updates + 1), metrics
 
 
+def make_nets(cfg: TrainConfig, agents: FeedForwardAgents) -> Nets:
+    """The actors `agents`, the critics and the optimiser of `cfg` (its learning rate may be
+    traced: `with_hparams`)."""
+    critic = CentralCritic(cfg.net, per_action=cfg.maddpg_critic == "per_action")
+    return Nets(agents, critic, make_optimizer(cfg.maddpg_lr, cfg.max_grad_norm))
+
+
 def make_maddpg(config: TrainConfig) -> Learner:
     config = config.validate()
     base_env = config.make_env()
     env = training_env(base_env)
     agents = FeedForwardAgents(config.net, base_env.num_agents)
-    def make_nets(cfg: TrainConfig) -> Nets:
-        critic = CentralCritic(cfg.net, per_action=cfg.maddpg_critic == "per_action")
-        return Nets(agents, critic, make_optimizer(cfg.maddpg_lr, cfg.max_grad_norm))
-    nets = make_nets(config)
+    nets = make_nets(config, agents)
     evaluate = make_evaluate(base_env, agents, config.eval_episodes)
     policy_params = lambda s: s.actor_params  # noqa: E731
 
     def chunk(state: MADDPGState, hp: HParams | None = None) -> tuple[MADDPGState, Metrics]:
         """`updates_per_chunk` updates and an evaluation; `hp`: traced settings."""
         cfg = with_hparams(config, hp)
-        update = functools.partial(maddpg_update, make_nets(cfg), env, cfg)
+        update = functools.partial(maddpg_update, make_nets(cfg, agents), env, cfg)
         state, metrics = run_chunk(update, evaluate, policy_params, config.updates_per_chunk,
                                    state, nan_mean=_LOSSES)
         nan = jnp.float32(jnp.nan)
