@@ -14,6 +14,7 @@ from jaxja.nets.config import NetConfig
 METHODS = ("ippo", "attention", "ja", "maddpg")
 MADDPG_CRITICS = ("action_input", "per_action")
 MADDPG_TARGET_ACTIONS = ("sample", "greedy")
+MADDPG_EXPLORATIONS = ("gumbel", "epsilon_greedy")
 DIVERGENCES = ("jsd", "kl", "clipped_jsd")
 AGGREGATIONS = ("shared", "per_agent")
 
@@ -67,6 +68,11 @@ class TrainConfig:
                                          "(openai/maddpg) or their argmax (greedy, as "
                                          "DDPG's deterministic target policy)",
                                          MADDPG_TARGET_ACTIONS)
+    maddpg_exploration: str = setting("gumbel", "MADDPG acting while training: Gumbel-softmax "
+                                      "samples of the actors (openai/maddpg) or "
+                                      "epsilon_greedy (their argmax, a uniform action with "
+                                      "probability maddpg_epsilon)", MADDPG_EXPLORATIONS)
+    maddpg_epsilon: float = setting(0.1, "MADDPG epsilon of epsilon_greedy exploration")
     maddpg_ent_coef: float = setting(0.0, "MADDPG actors' entropy bonus (0: none, as "
                                      "openai/maddpg)")
     # experts (the paper's section 5.3): frozen agents loaded from another run
@@ -110,6 +116,9 @@ class TrainConfig:
         if self.maddpg_target_actions not in MADDPG_TARGET_ACTIONS:
             raise ValueError(f"maddpg_target_actions={self.maddpg_target_actions!r}: allowed "
                              f"{', '.join(MADDPG_TARGET_ACTIONS)}")
+        if self.maddpg_exploration not in MADDPG_EXPLORATIONS:
+            raise ValueError(f"maddpg_exploration={self.maddpg_exploration!r}: allowed "
+                             f"{', '.join(MADDPG_EXPLORATIONS)}")
         if self.aggregation not in AGGREGATIONS:
             raise ValueError(
                 f"aggregation={self.aggregation!r}: allowed {', '.join(AGGREGATIONS)}")
@@ -123,7 +132,7 @@ class TrainConfig:
         for name in ("lr", "maddpg_lr", "max_grad_norm", "clip_eps", "maddpg_gumbel_temperature"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}: must be > 0")
-        for name in ("gamma", "gae_lambda", "maddpg_tau"):
+        for name in ("gamma", "gae_lambda", "maddpg_tau", "maddpg_epsilon"):
             if not 0 <= getattr(self, name) <= 1:
                 raise ValueError(f"{name}={getattr(self, name)!r}: must be in [0, 1]")
         for name in ("vf_coef", "ent_coef", "maddpg_ent_coef", "beta_max", "beta_warmup_steps",

@@ -6,8 +6,9 @@
 * Actors: the IPPO torso without its LSTM (`jaxja.nets.feedforward.Actor`), one per agent,
   parameters stacked on a leading agent axis. Discrete actions go through the Gumbel-softmax
   relaxation, straight-through (hard one-hot forward, soft gradient), at temperature
-  `maddpg_gumbel_temperature`; acting samples it (= a sample of softmax(logits)); greedy
-  evaluation takes the argmax.
+  `maddpg_gumbel_temperature`; acting samples it (= a sample of softmax(logits)), or with
+  `maddpg_exploration="epsilon_greedy"` takes the argmax or, with probability
+  `maddpg_epsilon`, a uniform action; greedy evaluation takes the argmax.
 * Critics: one per agent (`CentralCritic`), fed the shared image once, every agent's scalar
   inputs, every agent's per-agent image channels (NetConfig's own cell and relative
   coordinates, when on) and every agent's action vector (`maddpg_critic="action_input"`,
@@ -148,13 +149,27 @@ def init_state(nets: Nets, env: Any, config: TrainConfig, key: jax.Array) -> MAD
 
 
 # ----- acting and storing ------------------------------------------------------------------------
-def act(nets: Nets, env: Any, temperature: float, st: MADDPGState, _: Any = None):
-    """One exploring step of every env (Gumbel-softmax samples of the actors): the state
-    after it and (transitions [N], finished return, finished episodes, policy entropy)."""
+def explore(key: jax.Array, logits: jax.Array, config: TrainConfig) -> jax.Array:
+    """Exploring actions int32 [...] from logits [..., n]: a Gumbel-softmax sample (a sample
+    of softmax(logits)), or with `maddpg_exploration="epsilon_greedy"` the argmax, replaced
+    by a uniform action with probability `maddpg_epsilon` (the replay then holds the states
+    the greedy policy reaches, where it may stall)."""
+    if config.maddpg_exploration == "epsilon_greedy":
+        k_coin, k_uniform = jax.random.split(key)
+        uniform = jax.random.randint(k_uniform, logits.shape[:-1], 0, logits.shape[-1])
+        coin = jax.random.uniform(k_coin, logits.shape[:-1]) < config.maddpg_epsilon
+        return jnp.where(coin, uniform, jnp.argmax(logits, -1)).astype(jnp.int32)
+    sample = gumbel_softmax(key, logits, config.maddpg_gumbel_temperature)
+    return jnp.argmax(sample, -1).astype(jnp.int32)
+
+
+def act(nets: Nets, env: Any, config: TrainConfig, st: MADDPGState, _: Any = None):
+    """One exploring step of every env (`explore`): the state after it and (transitions [N],
+    finished return, finished episodes, policy entropy)."""
     N = st.obs.direction.shape[0]
     key, k_act, k_env = jax.random.split(st.key, 3)
     logits = actor_logits(nets, st.actor_params, agent_major(st.obs))  # [A, N, n]
-    actions = jnp.argmax(gumbel_softmax(k_act, logits, temperature), -1).astype(jnp.int32)
+    actions = explore(k_act, logits, config)
     obs, env_state, reward, done, info = jax.vmap(env.step)(
         jax.random.split(k_env, N), st.env_state, actions.T)
     trans = replay.make_transitions(st.obs, actions.T, reward, info)
@@ -169,7 +184,7 @@ def collect_and_store(nets: Nets, env: Any, config: TrainConfig,
     T, N = config.rollout_len, config.num_envs
     # The buffer stays out of the scan's carry; the transitions go in at once.
     buffer = state.buffer
-    step = functools.partial(act, nets, env, config.maddpg_gumbel_temperature)
+    step = functools.partial(act, nets, env, config)
     state, (trans, ep_return, episodes, ent) = jax.lax.scan(
         step, state._replace(buffer=None), None, length=T)
     trans = jax.tree.map(lambda x: x.reshape((T * N,) + x.shape[2:]), trans)

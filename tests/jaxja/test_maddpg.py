@@ -13,6 +13,7 @@ from jaxja import replay
 from jaxja.config import TrainConfig
 from jaxja.maddpg import (
     critic_targets,
+    explore,
     gradient_steps_per_update,
     gumbel_softmax,
     make_maddpg,
@@ -214,6 +215,34 @@ def test_target_actions_greedy_is_the_argmax_sample_follows_softmax(mode):
         np.testing.assert_allclose(freq, jax.nn.softmax(LOGITS, -1), atol=0.03)
 
 
+@pytest.mark.parametrize("mode,eps", [("gumbel", 0.1), ("epsilon_greedy", 0.0),
+                                      ("epsilon_greedy", 0.3)])
+def test_explore_frequencies(mode, eps):
+    # gumbel: softmax(logits); epsilon_greedy: the argmax with 1 - eps + eps / n, every other
+    # action eps / n (agents and envs draw apart)
+    config = TrainConfig(method="maddpg", maddpg_exploration=mode, maddpg_epsilon=eps).validate()
+    keys = jax.random.split(jax.random.key(5), 6000)
+    acts = np.asarray(jax.vmap(lambda k: explore(k, LOGITS, config))(keys))  # [draws, 2]
+    assert acts.dtype == np.int32
+    freq = np.stack([np.bincount(acts[:, r], minlength=5) for r in range(2)]) / len(acts)
+    if mode == "gumbel":
+        expected = np.asarray(jax.nn.softmax(LOGITS, -1))
+    else:
+        expected = np.full((2, 5), eps / 5) + (1 - eps) * np.eye(5)[np.argmax(LOGITS, -1)]
+    np.testing.assert_allclose(freq, expected, atol=0.02)
+    if mode == "epsilon_greedy" and eps > 0:
+        assert (acts[:, 0] != 3).mean() > 0.2  # the rows' coins are drawn apart
+        assert 0.05 < ((acts[:, 0] != 3) & (acts[:, 1] != 4)).mean() < 0.1
+
+
+def test_exploration_settings_are_checked():
+    with pytest.raises(ValueError, match="maddpg_exploration='greedy': allowed gumbel, "
+                                         "epsilon_greedy"):
+        TrainConfig(method="maddpg", maddpg_exploration="greedy").validate()
+    with pytest.raises(ValueError, match=r"maddpg_epsilon=1.5: must be in \[0, 1\]"):
+        TrainConfig(method="maddpg", maddpg_epsilon=1.5).validate()
+
+
 def test_target_actions_setting_is_checked():
     with pytest.raises(ValueError, match="maddpg_target_actions='argmax': allowed sample, greedy"):
         TrainConfig(method="maddpg", maddpg_target_actions="argmax").validate()
@@ -237,8 +266,9 @@ PER_ACTION = SEEING.replace(maddpg_critic="per_action")
 
 
 @pytest.mark.parametrize("config", [TINY, SEEING, PER_ACTION,
-                                    PER_ACTION.replace(maddpg_target_actions="greedy")],
-                         ids=["raw", "input-options", "per-action-critic", "greedy-targets"])
+                                    PER_ACTION.replace(maddpg_target_actions="greedy",
+                                                       maddpg_exploration="epsilon_greedy")],
+                         ids=["raw", "input-options", "per-action-critic", "greedy"])
 def test_learner_shapes_and_metrics(config):
     # regression: with the per-agent input options, the evaluation's sampled actions called
     # the actors without the agents' positions (a conv kernel shape error)
