@@ -270,6 +270,8 @@ def _eval(args: argparse.Namespace) -> None:
     path = pathlib.Path(args.json) if args.json else (
         pathlib.Path(args.run) / f"eval-{result['env']}.json")
     path.write_text(json.dumps(result, indent=2))
+    print(f"{args.run} at {result['env_steps']:,} env steps, {result['episodes']} episodes "
+          f"per seed on {result['env']}")
     for k, v in result["mean"].items():
         print(f"{k:24s} {v: .4f}  (std over seeds {result['std'][k]:.4f})")
     print(f"wrote {path}")

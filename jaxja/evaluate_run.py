@@ -64,5 +64,7 @@ def evaluate_run(run_dir: str | pathlib.Path, env_name: str | None = None, episo
         warnings.simplefilter("ignore", RuntimeWarning)
         mean = {k: float(np.nanmean(v)) for k, v in out.items()}
         std = {k: float(np.nanstd(v)) for k, v in out.items()}
-    return {"run": str(run_dir), "env": env_name, "episodes": episodes,
+    # which checkpoint was read: the run may have gone on since (every seed is at one step)
+    env_steps = int(np.asarray(jax.device_get(state.env_steps)).reshape(-1)[0])
+    return {"run": str(run_dir), "env": env_name, "episodes": episodes, "env_steps": env_steps,
             "method": cfg.method, "per_seed": per_seed, "mean": mean, "std": std}

@@ -1,5 +1,6 @@
 """The `jaxja` command: train, resume, eval, attention, plot, and clear errors on bad input."""
 
+import csv
 import json
 
 import imageio.v3 as iio
@@ -55,6 +56,8 @@ def test_eval_on_a_variant_writes_json(trained, tmp_path):
                  "size=5", "--episodes", "3", "--json", str(out)]) == 0
     result = json.loads(out.read_text())
     assert result["env"] == "Meetup-MultiTarget" and result["episodes"] == 3
+    with open(trained / "metrics.csv", newline="") as f:  # the checkpoint read is named
+        assert result["env_steps"] == int(list(csv.DictReader(f))[-1]["env_steps"])
     assert len(result["per_seed"]["eval_return"]) == 2
 
 
