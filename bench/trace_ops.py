@@ -29,12 +29,11 @@ import json
 import os
 import re
 import tempfile
-import time
 from pathlib import Path
 
 import jax
 from machine import machine  # bench/machine.py (scripts run from bench/)
-from profile_update import update_inputs
+from profile_update import best_of, update_inputs
 from train_throughput import CONFIGS, make_config
 
 RESULTS = Path(__file__).parent / "results" / "trace_ops.json"
@@ -93,12 +92,7 @@ def op_metadata(hlo_text: str) -> dict[str, str]:
 
 
 def trace(step, args, repeats: int) -> dict:
-    jax.block_until_ready(step(*args))
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(step(*args))
-        best = min(best, time.perf_counter() - t0)
+    best = best_of(step, args, repeats)
     calls = 3
     with tempfile.TemporaryDirectory() as out:
         jax.profiler.start_trace(out)

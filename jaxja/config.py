@@ -106,22 +106,13 @@ class TrainConfig:
     # ----- checks --------------------------------------------------------------------------
     def validate(self) -> TrainConfig:
         """Raise ValueError naming the setting and what is allowed; return self."""
-        if self.method not in METHODS:
-            raise ValueError(f"method={self.method!r}: allowed {', '.join(METHODS)}")
-        if self.divergence not in DIVERGENCES:
-            raise ValueError(f"divergence={self.divergence!r}: allowed {', '.join(DIVERGENCES)}")
-        if self.maddpg_critic not in MADDPG_CRITICS:
-            raise ValueError(f"maddpg_critic={self.maddpg_critic!r}: allowed "
-                             f"{', '.join(MADDPG_CRITICS)}")
-        if self.maddpg_target_actions not in MADDPG_TARGET_ACTIONS:
-            raise ValueError(f"maddpg_target_actions={self.maddpg_target_actions!r}: allowed "
-                             f"{', '.join(MADDPG_TARGET_ACTIONS)}")
-        if self.maddpg_exploration not in MADDPG_EXPLORATIONS:
-            raise ValueError(f"maddpg_exploration={self.maddpg_exploration!r}: allowed "
-                             f"{', '.join(MADDPG_EXPLORATIONS)}")
-        if self.aggregation not in AGGREGATIONS:
-            raise ValueError(
-                f"aggregation={self.aggregation!r}: allowed {', '.join(AGGREGATIONS)}")
+        for name, allowed in (("method", METHODS), ("divergence", DIVERGENCES),
+                              ("maddpg_critic", MADDPG_CRITICS),
+                              ("maddpg_target_actions", MADDPG_TARGET_ACTIONS),
+                              ("maddpg_exploration", MADDPG_EXPLORATIONS),
+                              ("aggregation", AGGREGATIONS)):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"{name}={getattr(self, name)!r}: allowed {', '.join(allowed)}")
         for name in ("total_steps", "num_envs", "rollout_len", "env_devices", "num_epochs",
                      "num_minibatches",
                      "eval_every", "eval_episodes", "maddpg_buffer_episodes",
