@@ -15,6 +15,7 @@ METHODS = ("ippo", "attention", "ja", "maddpg")
 MADDPG_CRITICS = ("action_input", "per_action")
 MADDPG_TARGET_ACTIONS = ("sample", "greedy")
 MADDPG_EXPLORATIONS = ("gumbel", "epsilon_greedy")
+MADDPG_ACTOR_OBJECTIVES = ("gumbel", "expected")
 DIVERGENCES = ("jsd", "kl", "clipped_jsd")
 AGGREGATIONS = ("shared", "per_agent")
 
@@ -73,6 +74,11 @@ class TrainConfig:
                                       "epsilon_greedy (their argmax, a uniform action with "
                                       "probability maddpg_epsilon)", MADDPG_EXPLORATIONS)
     maddpg_epsilon: float = setting(0.1, "MADDPG epsilon of epsilon_greedy exploration")
+    maddpg_actor_objective: str = setting("gumbel", "MADDPG actors' objective: the critic at "
+                                          "a straight-through Gumbel-softmax sample "
+                                          "(openai/maddpg) or expected (the policy's mean of "
+                                          "the per_action critic's values, no sampling)",
+                                          MADDPG_ACTOR_OBJECTIVES)
     maddpg_ent_coef: float = setting(0.0, "MADDPG actors' entropy bonus (0: none, as "
                                      "openai/maddpg)")
     # experts (the paper's section 5.3): frozen agents loaded from another run
@@ -110,6 +116,7 @@ class TrainConfig:
                               ("maddpg_critic", MADDPG_CRITICS),
                               ("maddpg_target_actions", MADDPG_TARGET_ACTIONS),
                               ("maddpg_exploration", MADDPG_EXPLORATIONS),
+                              ("maddpg_actor_objective", MADDPG_ACTOR_OBJECTIVES),
                               ("aggregation", AGGREGATIONS)):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name}={getattr(self, name)!r}: allowed {', '.join(allowed)}")
@@ -130,6 +137,10 @@ class TrainConfig:
                      "clip_threshold"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}: must be >= 0")
+        if self.maddpg_actor_objective == "expected" and self.maddpg_critic != "per_action":
+            raise ValueError("maddpg_actor_objective='expected' needs maddpg_critic="
+                             "'per_action' (a value per own action to average); got "
+                             f"maddpg_critic={self.maddpg_critic!r}")
         if self.method != "maddpg" and self.num_envs % self.num_minibatches:
             raise ValueError(
                 f"num_envs={self.num_envs} is not divisible into num_minibatches="

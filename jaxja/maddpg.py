@@ -20,7 +20,9 @@
   Time-outs bootstrap from their final observation (stored as s'); terminations do not.
   Actor loss: -Q_i(s, a_1..a_i(relaxed)..a_A) + 1e-3 mean(logits^2) (openai/maddpg's logit
   regulariser) - maddpg_ent_coef * H(pi_i) (0 by default, as openai/maddpg), the other
-  agents' actions from the buffer, with the critic just updated.
+  agents' actions from the buffer, with the critic just updated. With
+  `maddpg_actor_objective="expected"` (per-action critics) the relaxed action is pi_i itself,
+  so the first term is -sum_k pi_i(k) q_ik.
 * Targets: Polyak averaging after every gradient step, target <- (1 - tau) target + tau online.
 * Replay: `jaxja.replay`, a ring buffer of the last `maddpg_buffer_episodes * max_steps` steps.
 * Schedule: an update is `rollout_len` vectorised steps of `num_envs` envs (exploring, written
@@ -202,20 +204,32 @@ def critic_loss(nets: Nets, params: Any, image: jax.Array, scalars: jax.Array,
     return jnp.mean((q - y) ** 2), q
 
 
-def actor_loss(nets: Nets, temperature: float, ent_coef: float, params: Any,
-               critic_params: Any, i: jax.Array, key: jax.Array, image: jax.Array,
-               scalars: jax.Array, actions: jax.Array, obs: Any) -> jax.Array:
-    """Agent i's loss: its relaxed action replaces its buffer action in its critic; less
-    `ent_coef` times its policy's entropy."""
+def own_action(key: jax.Array, logits: jax.Array, config: TrainConfig) -> jax.Array:
+    """The actor's action vector [B, n] put into its critic: a straight-through Gumbel-softmax
+    sample, or with `maddpg_actor_objective="expected"` the probabilities softmax(logits).
+    A per-action critic is linear in it (Q_i = sum_k a_i[k] q_ik), so the probabilities give
+    the policy's exact mean value, sum_k pi_k q_ik: every action's value reaches the actor at
+    every step, without sampling noise."""
+    if config.maddpg_actor_objective == "expected":
+        return jax.nn.softmax(logits, -1)
+    return gumbel_softmax(key, logits, config.maddpg_gumbel_temperature)
+
+
+def actor_loss(nets: Nets, config: TrainConfig, params: Any, critic_params: Any,
+               i: jax.Array, key: jax.Array, image: jax.Array, scalars: jax.Array,
+               actions: jax.Array, obs: Any) -> jax.Array:
+    """Agent i's loss: its relaxed action (`own_action`) replaces its buffer action in its
+    critic; less `maddpg_ent_coef` times its policy's entropy."""
     num_agents = actions.shape[1]
     logits = nets.agents.model.apply(params, image, scalars[:, i], obs.position[:, i],
                                      obs.direction[:, i])
-    relaxed = gumbel_softmax(key, logits, temperature)  # [B, n]
+    relaxed = own_action(key, logits, config)  # [B, n]
     mine = (jnp.arange(num_agents) == i)[None, :, None]
     q = nets.critic.apply(critic_params, image, scalars,
                           jnp.where(mine, relaxed[:, None], actions), obs.position,
                           obs.direction, i)
-    return -q.mean() + LOGIT_REG * jnp.mean(logits ** 2) - ent_coef * entropy(logits).mean()
+    return (-q.mean() + LOGIT_REG * jnp.mean(logits ** 2)
+            - config.maddpg_ent_coef * entropy(logits).mean())
 
 
 def target_actions(key: jax.Array, logits: jax.Array, config: TrainConfig) -> jax.Array:
@@ -253,7 +267,7 @@ def train_step(nets: Nets, config: TrainConfig, st: MADDPGState, buffer: replay.
     """Sample a batch; every critic, then every actor (with the critics just updated); Polyak."""
     k_sample, k_next, k_actor = jax.random.split(key, 3)
     batch = replay.sample(buffer, k_sample, config.maddpg_batch_size)
-    A, temp, tau = st.obs.direction.shape[1], config.maddpg_gumbel_temperature, config.maddpg_tau
+    A, tau = st.obs.direction.shape[1], config.maddpg_tau
     image, scal = batch.obs.image, scalar_inputs(batch.obs, nets.agents.cfg)  # [B, A, F]
     actions = jax.nn.one_hot(batch.actions, config.net.num_actions)  # [B, A, n]
     y = targets_of(nets, config, st, batch, k_next)
@@ -262,8 +276,7 @@ def train_step(nets: Nets, config: TrainConfig, st: MADDPGState, buffer: replay.
     (c_loss, q), c_grads = critic_grad(st.critic_params, image, scal, actions, batch.obs, y,
                                        jnp.arange(A))
     critic_params, c_opt = apply_grads(nets.tx, st.critic_params, c_grads, st.critic_opt_state)
-    actor_grad = jax.vmap(jax.value_and_grad(functools.partial(
-        actor_loss, nets, temp, config.maddpg_ent_coef)),
+    actor_grad = jax.vmap(jax.value_and_grad(functools.partial(actor_loss, nets, config)),
                           in_axes=(0, 0, 0, 0, None, None, None, None))
     a_loss, a_grads = actor_grad(st.actor_params, critic_params, jnp.arange(A),
                                  jax.random.split(k_actor, A), image, scal, actions, batch.obs)

@@ -267,7 +267,8 @@ PER_ACTION = SEEING.replace(maddpg_critic="per_action")
 
 @pytest.mark.parametrize("config", [TINY, SEEING, PER_ACTION,
                                     PER_ACTION.replace(maddpg_target_actions="greedy",
-                                                       maddpg_exploration="epsilon_greedy")],
+                                                       maddpg_exploration="epsilon_greedy",
+                                                       maddpg_actor_objective="expected")],
                          ids=["raw", "input-options", "per-action-critic", "greedy"])
 def test_learner_shapes_and_metrics(config):
     # regression: with the per-agent input options, the evaluation's sampled actions called
@@ -363,10 +364,10 @@ def test_learns_to_collect_berries():
     assert max(evals[-3:]) > untrained + 5.0
 
 
-def test_actor_loss_entropy_term_is_minus_coef_times_mean_entropy():
-    # the same key, params and batch: the loss with ent_coef c is the loss with 0 less c times
-    # the policy's mean entropy (computed here in NumPy from the actor's logits)
-    from jaxja.maddpg import Nets, actor_loss
+def _actor_loss_setup(per_action):
+    """A fresh actor and critic (agent 1 of 3) on a random batch: (nets, actor params, critic
+    params, the loss's arguments after the key, the actor's logits in float64)."""
+    from jaxja.maddpg import Nets
     from jaxja.nets.agents import scalar_inputs
     from jaxja.nets.feedforward import CentralCritic
     from jaxja.policy import FeedForwardAgents
@@ -375,23 +376,68 @@ def test_actor_loss_entropy_term_is_minus_coef_times_mean_entropy():
     rng = np.random.default_rng(5)
     obs = _obs(rng, 6, 3, size=5, k=0)
     agents = FeedForwardAgents(cfg, 3)
-    nets = Nets(agents, CentralCritic(cfg), None)
+    nets = Nets(agents, CentralCritic(cfg, per_action=per_action), None)
     scal = scalar_inputs(obs, cfg)  # [B, A, F]
     actions = jax.nn.one_hot(jnp.asarray(rng.integers(0, 7, (6, 3))), cfg.num_actions)
     k1, k2 = jax.random.split(jax.random.key(0))
     actor = agents.model.init(k1, obs.image[:, 0], scal[:, 0], obs.position[:, 0],
                               obs.direction[:, 0])
-    critic = nets.critic.init(k2, obs.image[:, 0], scal, actions, obs.position, obs.direction)
-    args = (actor, critic, jnp.int32(1), jax.random.key(3), obs.image[:, 0], scal, actions, obs)
-    base = float(actor_loss(nets, 1.0, 0.0, *args))
-    with_bonus = float(actor_loss(nets, 1.0, 0.3, *args))
+    critic = nets.critic.init(k2, obs.image[:, 0], scal, actions, obs.position, obs.direction, 1)
+    critic = jax.tree.map(lambda x: x + 0.1 * jnp.sign(x + 0.5), critic)  # a non-zero head
     logits = np.asarray(agents.model.apply(actor, obs.image[:, 0], scal[:, 1],
                                            obs.position[:, 1], obs.direction[:, 1]), np.float64)
+    return nets, actor, critic, (obs.image[:, 0], scal, actions, obs), logits
+
+
+def _softmax(logits):
     p = np.exp(logits - logits.max(-1, keepdims=True))
-    p /= p.sum(-1, keepdims=True)
+    return p / p.sum(-1, keepdims=True)
+
+
+def test_actor_loss_entropy_term_is_minus_coef_times_mean_entropy():
+    # the same key, params and batch: the loss with ent_coef c is the loss with 0 less c times
+    # the policy's mean entropy (computed here in NumPy from the actor's logits)
+    from jaxja.maddpg import actor_loss
+
+    nets, actor, critic, batch, logits = _actor_loss_setup(per_action=False)
+    args = (actor, critic, jnp.int32(1), jax.random.key(3)) + batch
+    base = float(actor_loss(nets, TINY, *args))
+    with_bonus = float(actor_loss(nets, TINY.replace(maddpg_ent_coef=0.3), *args))
+    p = _softmax(logits)
     ent = -(p * np.log(p)).sum(-1).mean()
     assert ent > 0.5  # a fresh actor is far from deterministic: the term is not ~0
     np.testing.assert_allclose(with_bonus, base - 0.3 * ent, rtol=1e-5, atol=1e-6)
+
+
+def test_expected_actor_objective_is_the_policys_mean_of_the_per_action_values():
+    # -sum_k pi(k) q_k + 1e-3 mean(logits^2), q_k the critic at the one-hot own action k
+    # (NumPy from the critic's outputs); no key changes it, while the Gumbel objective's does
+    from jaxja.maddpg import LOGIT_REG, actor_loss
+
+    nets, actor, critic, (image, scal, actions, obs), logits = _actor_loss_setup(True)
+    config = PER_ACTION.replace(maddpg_actor_objective="expected").validate()
+    values = np.stack([np.asarray(nets.critic.apply(
+        critic, image, scal, actions.at[:, 1].set(jax.nn.one_hot(k, 7)), obs.position,
+        obs.direction, 1), np.float64) for k in range(7)], -1)  # [B, 7]
+    assert values.std(-1).min() > 1e-4  # the own action matters: the mean is not trivial
+    expected = -(_softmax(logits) * values).sum(-1).mean() + LOGIT_REG * (logits ** 2).mean()
+
+    def loss(cfg, seed):
+        return float(actor_loss(nets, cfg, actor, critic, jnp.int32(1), jax.random.key(seed),
+                                image, scal, actions, obs))
+
+    for seed in range(3):
+        np.testing.assert_allclose(loss(config, seed), expected, rtol=1e-5, atol=1e-6)
+    assert len({loss(PER_ACTION, seed) for seed in range(3)}) > 1  # sampled: keys differ
+
+
+def test_expected_actor_objective_needs_per_action_critics():
+    with pytest.raises(ValueError, match="maddpg_actor_objective='expected' needs "
+                                         "maddpg_critic='per_action'"):
+        TrainConfig(method="maddpg", maddpg_actor_objective="expected").validate()
+    with pytest.raises(ValueError, match="maddpg_actor_objective='mean': allowed gumbel, "
+                                         "expected"):
+        TrainConfig(method="maddpg", maddpg_actor_objective="mean").validate()
 
 
 def test_per_action_critic_is_linear_in_the_own_action_and_ignores_it_as_input():
