@@ -74,6 +74,9 @@ class TrainConfig:
                                       "epsilon_greedy (their argmax, a uniform action with "
                                       "probability maddpg_epsilon)", MADDPG_EXPLORATIONS)
     maddpg_epsilon: float = setting(0.1, "MADDPG epsilon of epsilon_greedy exploration")
+    maddpg_n_step: int = setting(1, "MADDPG critic targets' return length: n-step returns of "
+                                 "the replay's own actions, uncorrected (1: one step, "
+                                 "openai/maddpg)")
     maddpg_actor_objective: str = setting("gumbel", "MADDPG actors' objective: the critic at "
                                           "a straight-through Gumbel-softmax sample "
                                           "(openai/maddpg) or expected (the policy's mean of "
@@ -123,7 +126,7 @@ class TrainConfig:
         for name in ("total_steps", "num_envs", "rollout_len", "env_devices", "num_epochs",
                      "num_minibatches",
                      "eval_every", "eval_episodes", "maddpg_buffer_episodes",
-                     "maddpg_batch_size", "maddpg_train_every"):
+                     "maddpg_batch_size", "maddpg_train_every", "maddpg_n_step"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"{name}={value!r}: must be an integer >= 1")
@@ -154,9 +157,19 @@ class TrainConfig:
         self.net.validate()
         env = self.make_env()  # unknown names and bad overrides fail here, before compiling
         self._validate_experts(env.num_agents)
+        self._validate_n_step(env.max_steps)
         if self.method in ("attention", "ja") and env.num_agents < 2 and self.method == "ja":
             raise ValueError("method 'ja' needs at least 2 agents to compare attention")
         return self
+
+    def _validate_n_step(self, max_steps: int) -> None:
+        capacity = self.maddpg_buffer_episodes * max_steps
+        if self.method == "maddpg" and (self.maddpg_n_step - 1) * self.num_envs >= capacity:
+            raise ValueError(
+                f"maddpg_n_step={self.maddpg_n_step}: an n-step window of num_envs="
+                f"{self.num_envs} envs spans {(self.maddpg_n_step - 1) * self.num_envs + 1} "
+                f"replay slots, more than its capacity {capacity} (maddpg_buffer_episodes x "
+                "max_steps); choose a smaller n or a larger buffer")
 
     def _validate_env_devices(self) -> None:
         if self.env_devices == 1:

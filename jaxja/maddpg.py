@@ -18,6 +18,9 @@
   is a hard Gumbel-softmax sample of target actor j on s' (its argmax with
   `maddpg_target_actions="greedy"`) and a the buffer's one-hot actions.
   Time-outs bootstrap from their final observation (stored as s'); terminations do not.
+  With `maddpg_n_step` n > 1, r_i is the replay's n-step return sum_k gamma^k r_i,k (cut at
+  the episode's end, uncorrected for the exploring actions in it), s' the window's last next
+  observation and gamma becomes gamma^steps (`replay.sample_n_step`).
   Actor loss: -Q_i(s, a_1..a_i(relaxed)..a_A) + 1e-3 mean(logits^2) (openai/maddpg's logit
   regulariser) - maddpg_ent_coef * H(pi_i) (0 by default, as openai/maddpg), the other
   agents' actions from the buffer, with the critic just updated. With
@@ -66,9 +69,10 @@ def gumbel_softmax(key: jax.Array, logits: jax.Array, temperature: float,
 
 
 def critic_targets(rewards: jax.Array, terminated: jax.Array, next_q: jax.Array,
-                   gamma: float) -> jax.Array:
-    """y = r + gamma * (1 - terminated) * Q'(s', a'); terminated broadcasts over agents."""
-    return rewards + gamma * (1.0 - terminated.astype(rewards.dtype)) * next_q
+                   discount: float | jax.Array) -> jax.Array:
+    """y = r + discount * (1 - terminated) * Q'(s', a'); terminated and discount (gamma, or
+    gamma^steps of n-step returns) broadcast over agents."""
+    return rewards + discount * (1.0 - terminated.astype(rewards.dtype)) * next_q
 
 
 def polyak(target: Any, online: Any, tau: float) -> Any:
@@ -110,6 +114,16 @@ def gradient_steps_per_update(config: TrainConfig) -> int:
     return max(1, config.steps_per_update // config.maddpg_train_every)
 
 
+def stored_done(config: TrainConfig, num_envs: int) -> jax.Array | None:
+    """An example `done` [N] for the buffer: stored only for n-step returns."""
+    return None if config.maddpg_n_step == 1 else jnp.zeros((num_envs,), bool)
+
+
+def min_buffer_size(config: TrainConfig) -> int:
+    """The slots written before gradient steps start: a batch, and one n-step window."""
+    return max(config.maddpg_batch_size, (config.maddpg_n_step - 1) * config.num_envs + 1)
+
+
 def actor_logits(nets: Nets, params: Any, obs_a: Any) -> jax.Array:
     """Agent-major observations [A, N, ...] -> logits [A, N, n_actions]."""
     return nets.agents.logits_of(params, obs_a)
@@ -138,7 +152,7 @@ def init_state(nets: Nets, env: Any, config: TrainConfig, key: jax.Array) -> MAD
         obs.position, obs.direction, jnp.arange(A))
     example = replay.make_transitions(
         obs, jnp.zeros((N, A), jnp.int32), jnp.zeros((N, A)),
-        {"final_obs": obs, "terminated": jnp.zeros((N,), bool)})
+        {"final_obs": obs, "terminated": jnp.zeros((N,), bool)}, stored_done(config, N))
     capacity = config.maddpg_buffer_episodes * env.max_steps
     buffer = replay.init(capacity, jax.tree.map(lambda x: x[0], example))
     return MADDPGState(
@@ -174,7 +188,8 @@ def act(nets: Nets, env: Any, config: TrainConfig, st: MADDPGState, _: Any = Non
     actions = explore(k_act, logits, config)
     obs, env_state, reward, done, info = jax.vmap(env.step)(
         jax.random.split(k_env, N), st.env_state, actions.T)
-    trans = replay.make_transitions(st.obs, actions.T, reward, info)
+    trans = replay.make_transitions(st.obs, actions.T, reward, info,
+                                    None if config.maddpg_n_step == 1 else done)
     ep = info["episode"]
     out = (trans, (ep["returns"].sum(-1) * done).sum(), done.sum(), entropy(logits).mean())
     return st._replace(env_state=env_state, obs=obs, key=key), out
@@ -242,8 +257,9 @@ def target_actions(key: jax.Array, logits: jax.Array, config: TrainConfig) -> ja
 
 
 def targets_of(nets: Nets, config: TrainConfig, st: MADDPGState, batch: replay.Transition,
-               key: jax.Array) -> jax.Array:
-    """y [A, B] from the target actors' hard samples on s' and the target critics."""
+               discount: jax.Array, key: jax.Array) -> jax.Array:
+    """y [A, B] from the target actors' actions on s' (`target_actions`) and the target
+    critics; `discount` [B] is gamma, or gamma^steps of the batch's n-step returns."""
     nxt = batch.next_obs
     next_image, next_scal = nxt.image, scalar_inputs(nxt, nets.agents.cfg)  # [B, A, F]
     next_logits = nets.agents.logits(st.target_actor_params, next_image,
@@ -252,7 +268,7 @@ def targets_of(nets: Nets, config: TrainConfig, st: MADDPGState, batch: replay.T
     next_actions = target_actions(key, next_logits, config)
     next_q = critic_q(nets, st.target_critic_params, next_image, next_scal,
                       next_actions.swapaxes(0, 1), nxt)
-    return critic_targets(batch.rewards.T, batch.terminated[None], next_q, config.gamma)
+    return critic_targets(batch.rewards.T, batch.terminated[None], next_q, discount[None])
 
 
 def apply_grads(tx: optax.GradientTransformation, params: Any, grads: Any,
@@ -266,11 +282,12 @@ def train_step(nets: Nets, config: TrainConfig, st: MADDPGState, buffer: replay.
                key: jax.Array) -> tuple[MADDPGState, Metrics]:
     """Sample a batch; every critic, then every actor (with the critics just updated); Polyak."""
     k_sample, k_next, k_actor = jax.random.split(key, 3)
-    batch = replay.sample(buffer, k_sample, config.maddpg_batch_size)
+    batch, discount = replay.sample_n_step(buffer, k_sample, config.maddpg_batch_size,
+                                           config.maddpg_n_step, config.num_envs, config.gamma)
     A, tau = st.obs.direction.shape[1], config.maddpg_tau
     image, scal = batch.obs.image, scalar_inputs(batch.obs, nets.agents.cfg)  # [B, A, F]
     actions = jax.nn.one_hot(batch.actions, config.net.num_actions)  # [B, A, n]
-    y = targets_of(nets, config, st, batch, k_next)
+    y = targets_of(nets, config, st, batch, discount, k_next)
     critic_grad = jax.vmap(jax.value_and_grad(functools.partial(critic_loss, nets), has_aux=True),
                            in_axes=(0, None, None, None, None, 0, 0))
     (c_loss, q), c_grads = critic_grad(st.critic_params, image, scal, actions, batch.obs, y,
@@ -298,7 +315,7 @@ def maddpg_update(nets: Nets, env: Any, config: TrainConfig, state: MADDPGState,
     batch: their metrics are NaN)."""
     state, roll = collect_and_store(nets, env, config, state)
     buffer = state.buffer
-    ready = buffer.size >= config.maddpg_batch_size
+    ready = buffer.size >= min_buffer_size(config)
     nan_metrics = {k: jnp.float32(jnp.nan) for k in _LOSSES}
 
     def grad_step(st, key):

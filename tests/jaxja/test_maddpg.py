@@ -200,6 +200,75 @@ def test_replay_samples_only_written_slots():
                                   np.asarray(buf.data.obs.image)[labels - 1])
 
 
+def _history(steps, n_envs, a, seed=0):
+    """Vectorised steps [T, N] of random rewards and episode ends (some time-outs, some
+    terminations), each transition's obs.extra labelling its step and env, its next_obs.extra
+    the step + 0.5."""
+    rng = np.random.default_rng(seed)
+    rewards = rng.normal(size=(steps, n_envs, a)).astype(np.float32)
+    done = rng.random((steps, n_envs)) < 0.25
+    terminated = done & (rng.random((steps, n_envs)) < 0.5)
+    label = np.stack(np.meshgrid(np.arange(steps), np.arange(n_envs), indexing="ij"), -1)
+
+    def step(t):
+        obs = _obs(rng, n_envs, a, size=3, k=2)
+        obs = obs._replace(extra=jnp.asarray(np.repeat(label[t][:, None], a, 1), jnp.float32))
+        final = obs._replace(extra=obs.extra + 0.5)
+        info = {"final_obs": final, "terminated": jnp.asarray(terminated[t])}
+        return replay.make_transitions(obs, jnp.zeros((n_envs, a), jnp.int32),
+                                       jnp.asarray(rewards[t]), info, jnp.asarray(done[t]))
+    return [step(t) for t in range(steps)], rewards, done, terminated
+
+
+def test_n_step_returns_match_a_numpy_walk_of_each_envs_history():
+    # 20 steps of 3 envs written 4 steps at a time into 25 slots (not a multiple of 3: the
+    # ring wraps mid-row); every sampled window must follow one env, stop after its episode's
+    # end, and lie inside what is still written
+    T, N, A, cap, n, gamma = 20, 3, 2, 25, 3, 0.9
+    steps, rewards, done, terminated = _history(T, N, A)
+    buf = replay.init(cap, jax.tree.map(lambda x: x[0], steps[0]))
+    for t0 in range(0, T, 4):
+        block = jax.tree.map(lambda *xs: jnp.concatenate(xs), *steps[t0:t0 + 4])
+        buf = replay.add(buf, block)
+    batch, discount = jax.jit(replay.sample_n_step, static_argnums=(2, 3, 4))(
+        buf, jax.random.key(0), 3000, n, N, gamma)
+    label = np.asarray(batch.obs.extra[:, 0]).astype(int)  # [B, 2]: step, env
+    starts = set()
+    for b, (t, e) in enumerate(label):
+        row = t * N + e
+        assert row >= T * N - cap and row + (n - 1) * N <= T * N - 1  # still written
+        g, k = 0.0, 0
+        while True:
+            g += gamma ** k * rewards[t + k, e]
+            k += 1
+            if done[t + k - 1, e] or k == n:
+                break
+        np.testing.assert_allclose(np.asarray(batch.rewards[b]), g, rtol=1e-5)
+        assert float(batch.next_obs.extra[b, 0, 0]) == t + k - 1 + 0.5  # the window's last
+        assert bool(batch.terminated[b]) == terminated[t + k - 1, e]
+        np.testing.assert_allclose(float(discount[b]), gamma ** k, rtol=1e-6)
+        starts.add(row)
+    # uniform over every start whose window is written: rows T*N - cap .. T*N - 1 - (n-1)N
+    assert starts == set(range(T * N - cap, T * N - (n - 1) * N))
+
+
+def test_one_step_sampling_is_unchanged_and_n_step_settings_are_checked():
+    steps, _, _, _ = _history(6, 2, 2)
+    buf = replay.init(12, jax.tree.map(lambda x: x[0], steps[0]))
+    for s in steps:
+        buf = replay.add(buf, s)
+    batch, discount = replay.sample_n_step(buf, jax.random.key(4), 64, 1, 2, 0.95)
+    chex.assert_trees_all_equal(batch, replay.sample(buf, jax.random.key(4), 64))
+    np.testing.assert_array_equal(np.asarray(discount), np.float32(0.95))
+    with pytest.raises(ValueError, match="maddpg_n_step=0: must be an integer >= 1"):
+        TrainConfig(method="maddpg", maddpg_n_step=0).validate()
+    with pytest.raises(ValueError, match="maddpg_n_step=100: an n-step window of num_envs=32 "
+                                         "envs spans 3169 replay slots, more than its "
+                                         "capacity 500"):
+        TrainConfig(method="maddpg", maddpg_n_step=100, maddpg_buffer_episodes=2,
+                    env_overrides=(("max_steps", 250),)).validate()
+
+
 @pytest.mark.parametrize("mode", ["sample", "greedy"])
 def test_target_actions_greedy_is_the_argmax_sample_follows_softmax(mode):
     # greedy: the critics value the policy that the evaluation runs (argmax, every key alike);
@@ -268,7 +337,8 @@ PER_ACTION = SEEING.replace(maddpg_critic="per_action")
 @pytest.mark.parametrize("config", [TINY, SEEING, PER_ACTION,
                                     PER_ACTION.replace(maddpg_target_actions="greedy",
                                                        maddpg_exploration="epsilon_greedy",
-                                                       maddpg_actor_objective="expected")],
+                                                       maddpg_actor_objective="expected",
+                                                       maddpg_n_step=3)],
                          ids=["raw", "input-options", "per-action-critic", "greedy"])
 def test_learner_shapes_and_metrics(config):
     # regression: with the per-agent input options, the evaluation's sampled actions called
