@@ -114,9 +114,9 @@ def gradient_steps_per_update(config: TrainConfig) -> int:
     return max(1, config.steps_per_update // config.maddpg_train_every)
 
 
-def stored_done(config: TrainConfig, num_envs: int) -> jax.Array | None:
-    """An example `done` [N] for the buffer: stored only for n-step returns."""
-    return None if config.maddpg_n_step == 1 else jnp.zeros((num_envs,), bool)
+def stored_done(config: TrainConfig, done: jax.Array) -> jax.Array | None:
+    """The `done` [N] the buffer keeps: only n-step returns need it."""
+    return None if config.maddpg_n_step == 1 else done
 
 
 def min_buffer_size(config: TrainConfig) -> int:
@@ -152,7 +152,8 @@ def init_state(nets: Nets, env: Any, config: TrainConfig, key: jax.Array) -> MAD
         obs.position, obs.direction, jnp.arange(A))
     example = replay.make_transitions(
         obs, jnp.zeros((N, A), jnp.int32), jnp.zeros((N, A)),
-        {"final_obs": obs, "terminated": jnp.zeros((N,), bool)}, stored_done(config, N))
+        {"final_obs": obs, "terminated": jnp.zeros((N,), bool)},
+        stored_done(config, jnp.zeros((N,), bool)))
     capacity = config.maddpg_buffer_episodes * env.max_steps
     buffer = replay.init(capacity, jax.tree.map(lambda x: x[0], example))
     return MADDPGState(
@@ -188,8 +189,7 @@ def act(nets: Nets, env: Any, config: TrainConfig, st: MADDPGState, _: Any = Non
     actions = explore(k_act, logits, config)
     obs, env_state, reward, done, info = jax.vmap(env.step)(
         jax.random.split(k_env, N), st.env_state, actions.T)
-    trans = replay.make_transitions(st.obs, actions.T, reward, info,
-                                    None if config.maddpg_n_step == 1 else done)
+    trans = replay.make_transitions(st.obs, actions.T, reward, info, stored_done(config, done))
     ep = info["episode"]
     out = (trans, (ep["returns"].sum(-1) * done).sum(), done.sum(), entropy(logits).mean())
     return st._replace(env_state=env_state, obs=obs, key=key), out

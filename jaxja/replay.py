@@ -122,8 +122,9 @@ def sample_n_step(buffer: Buffer, key: jax.Array, batch_size: int, n: int, strid
     returns = (rewards * (alive * disc)[..., None]).sum(1)
     steps = alive.sum(1).astype(jnp.int32)  # the window's steps up to the first end
     last = jnp.take_along_axis(window, (steps - 1)[:, None], axis=1)[:, 0]
-    first = jax.tree.map(lambda x: x[start], buffer.data)
-    batch = first._replace(rewards=returns,
-                           next_obs=jax.tree.map(lambda x: x[last], buffer.data.next_obs),
-                           terminated=buffer.data.terminated[last], done=buffer.data.done[last])
-    return batch, (gamma ** steps.astype(jnp.float32))
+    data = buffer.data
+    batch = Transition(obs=jax.tree.map(lambda x: x[start], data.obs),
+                       actions=data.actions[start], rewards=returns,
+                       next_obs=jax.tree.map(lambda x: x[last], data.next_obs),
+                       terminated=data.terminated[last], done=data.done[last])
+    return batch, gamma ** steps.astype(jnp.float32)
