@@ -21,6 +21,7 @@ import numpy as np
 
 from jaxja.agents_io import agent_major
 from jaxja.evaluate_run import load_run, seed_params
+from jaxja.maddpg import critic_net
 from jaxja.nets.agents import scalar_inputs
 from jaxja.nets.feedforward import CentralCritic
 
@@ -49,16 +50,15 @@ def play(run_dir: str, seed: int, episodes: int, key: int = 123):
     keys = jax.random.split(jax.random.key(key + 1), env.max_steps)
     (last_obs, _, _, _), out = jax.jit(lambda c: jax.lax.scan(step, c, keys))(carry)
     critic = jax.tree.map(lambda x: x[seed], state.critic_params)
-    q = critic_values(agents, critic, params, last_obs,
-                      run.config.maddpg_critic == "per_action")
+    q = critic_values(agents, critic, params, last_obs, run.config)
     return env, [np.asarray(x) for x in out], np.asarray(st.env.landmark_pos), q
 
 
-def critic_values(agents, critic_params, actor_params, obs, per_action=False):
+def critic_values(agents, critic_params, actor_params, obs, config):
     """Q_i(s, a_i = each action, the others' greedy actions) [A, n_actions, N], and the
-    greedy actions [A, N], on observations [N, A, ...]."""
+    greedy actions [A, N], on observations [N, A, ...], by the critics of TrainConfig `config`."""
     cfg = agents.cfg
-    critic = CentralCritic(cfg, per_action=per_action)
+    critic = CentralCritic(critic_net(config), per_action=config.maddpg_critic == "per_action")
     _, greedy, _ = agents.act_greedy(actor_params, (), agent_major(obs), None)  # [A, N]
     scal = scalar_inputs(obs, cfg)
 

@@ -84,6 +84,9 @@ class TrainConfig:
                                           MADDPG_ACTOR_OBJECTIVES)
     maddpg_ent_coef: float = setting(0.0, "MADDPG actors' entropy bonus (0: none, as "
                                      "openai/maddpg)")
+    maddpg_critic_scale: int = setting(1, "MADDPG critics' width: their image embedding "
+                                       "(num_heads x head_dim) and fc layers are this many "
+                                       "times the actors' (1: the same, as openai/maddpg)")
     # experts (the paper's section 5.3): frozen agents loaded from another run
     experts: str = setting("", "run directory whose final checkpoint gives frozen expert "
                            "agents ('' for none); they act and attend but never learn")
@@ -126,7 +129,8 @@ class TrainConfig:
         for name in ("total_steps", "num_envs", "rollout_len", "env_devices", "num_epochs",
                      "num_minibatches",
                      "eval_every", "eval_episodes", "maddpg_buffer_episodes",
-                     "maddpg_batch_size", "maddpg_train_every", "maddpg_n_step"):
+                     "maddpg_batch_size", "maddpg_train_every", "maddpg_n_step",
+                     "maddpg_critic_scale"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"{name}={value!r}: must be an integer >= 1")

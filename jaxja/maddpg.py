@@ -35,6 +35,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from typing import Any, NamedTuple
 
@@ -49,6 +50,7 @@ from jaxja.evaluation import make_evaluate
 from jaxja.hparams import HParams, with_hparams
 from jaxja.learner import Learner, Metrics, make_optimizer, run_chunk, training_env
 from jaxja.nets.agents import scalar_inputs
+from jaxja.nets.config import NetConfig
 from jaxja.nets.feedforward import CentralCritic
 from jaxja.policy import FeedForwardAgents
 
@@ -333,10 +335,18 @@ def maddpg_update(nets: Nets, env: Any, config: TrainConfig, state: MADDPGState,
     return state._replace(updates=state.updates + 1), metrics
 
 
+def critic_net(cfg: TrainConfig) -> NetConfig:
+    """The critics' NetConfig: the actors' with the image embedding and fc layers
+    `maddpg_critic_scale` times as wide (a critic reads all the agents through one embedding)."""
+    k, net = cfg.maddpg_critic_scale, cfg.net
+    return dataclasses.replace(net, head_dim=net.head_dim * k,
+                               fc_sizes=tuple(size * k for size in net.fc_sizes))
+
+
 def make_nets(cfg: TrainConfig, agents: FeedForwardAgents) -> Nets:
     """The actors `agents`, the critics and the optimiser of `cfg` (its learning rate may be
     traced: `with_hparams`)."""
-    critic = CentralCritic(cfg.net, per_action=cfg.maddpg_critic == "per_action")
+    critic = CentralCritic(critic_net(cfg), per_action=cfg.maddpg_critic == "per_action")
     return Nets(agents, critic, make_optimizer(cfg.maddpg_lr, cfg.max_grad_norm))
 
 

@@ -539,3 +539,24 @@ def test_per_action_critic_is_linear_in_the_own_action_and_ignores_it_as_input()
     assert not np.allclose(q(other), q(acts))  # another agent's action is an input
     # with agent 0 as the own agent, agent 1's action becomes an input instead
     assert not np.allclose(q(acts, agent=0), q(acts, agent=1))
+
+
+def test_critic_scale_widens_the_critics_embedding_and_fc_layers_only():
+    def shapes(tree):
+        return {jax.tree_util.keystr(p): x.shape for p, x in
+                jax.tree_util.tree_leaves_with_path(tree)}
+
+    base = jax.eval_shape(make_maddpg(PER_ACTION).init, jax.random.PRNGKey(0))
+    wide = jax.eval_shape(make_maddpg(PER_ACTION.replace(maddpg_critic_scale=3)).init,
+                          jax.random.PRNGKey(0))
+    assert shapes(wide.actor_params) == shapes(base.actor_params)  # the actors are unchanged
+    narrow, broad = shapes(base.critic_params), shapes(wide.critic_params)
+    embed = [k for k in narrow if "embed" in k and "kernel" in k]
+    assert len(embed) == 1 and broad[embed[0]][-1] == 3 * narrow[embed[0]][-1] == 3 * 4
+    fc = [k for k in narrow if "head" in k and "kernel" in k]
+    assert sorted(broad[k][-1] for k in fc) == sorted(
+        3 * narrow[k][-1] if narrow[k][-1] == 8 else narrow[k][-1] for k in fc)  # 8 -> 24; out 7
+    conv = [k for k in narrow if "conv" in k]
+    assert conv and all(broad[k] == narrow[k] for k in conv)
+    with pytest.raises(ValueError, match="maddpg_critic_scale=0: must be an integer >= 1"):
+        PER_ACTION.replace(maddpg_critic_scale=0).validate()
