@@ -78,6 +78,10 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--env-arg", action="append", default=[], metavar="KEY=VALUE")
     e.add_argument("--episodes", type=int, default=30)
     e.add_argument("--json", default=None, help="output path (default RUN/eval-ENV.json)")
+    e.add_argument("--epsilon", type=float, default=0.0,
+                   help="also evaluate epsilon-greedily (the argmax, a uniform action with this "
+                   "probability per agent and step; DQN's protocol uses 0.05) under eval_eps_*; "
+                   "default 0: greedy and stochastic only")
 
     a = sub.add_parser("attention", help="an evaluation episode with attention drawn over it")
     a.add_argument("--run", required=True)
@@ -266,7 +270,7 @@ def _eval(args: argparse.Namespace) -> None:
     from jaxja.evaluate_run import evaluate_run
 
     result = evaluate_run(args.run, args.env, args.episodes,
-                          parse_overrides(args.env_arg, "--env-arg"))
+                          parse_overrides(args.env_arg, "--env-arg"), args.epsilon)
     path = pathlib.Path(args.json) if args.json else (
         pathlib.Path(args.run) / f"eval-{result['env']}.json")
     path.write_text(json.dumps(result, indent=2))

@@ -30,8 +30,12 @@ def seed_params(run: Any, state: Any, seed_index: int) -> Any:
 
 
 def evaluate_run(run_dir: str | pathlib.Path, env_name: str | None = None, episodes: int = 30,
-                 env_overrides: dict[str, Any] | None = None) -> dict[str, Any]:
-    """Greedy evaluation of every seed of a run on `env_name` (default: the run's env)."""
+                 env_overrides: dict[str, Any] | None = None,
+                 epsilon: float = 0.0) -> dict[str, Any]:
+    """Greedy and stochastic evaluation of every seed of a run on `env_name` (default: the
+    run's env), and with `epsilon` > 0 epsilon-greedy evaluation beside them."""
+    if not 0.0 <= epsilon <= 1.0:
+        raise ValueError(f"epsilon={epsilon}: must be in [0, 1] (0: no epsilon-greedy pass)")
     run, state = load_run(run_dir)
     cfg = run.config
     if env_name is None:
@@ -55,7 +59,7 @@ def evaluate_run(run_dir: str | pathlib.Path, env_name: str | None = None, episo
     if episodes < 1:
         raise ValueError(f"episodes={episodes}: must be >= 1")
     evaluate = make_evaluate(env, run.learner.agents, episodes, cfg.divergence,
-                             cfg.aggregation, cfg.clip_threshold)
+                             cfg.aggregation, cfg.clip_threshold, epsilon=epsilon)
     params = run.learner.policy_params(state)
     keys = jax.vmap(jax.random.PRNGKey)(10_000 + np.arange(run.num_seeds))
     out = jax.device_get(jax.jit(jax.vmap(evaluate))(params, keys))
@@ -67,4 +71,5 @@ def evaluate_run(run_dir: str | pathlib.Path, env_name: str | None = None, episo
     # which checkpoint was read: the run may have gone on since (every seed is at one step)
     env_steps = int(np.asarray(jax.device_get(state.env_steps)).reshape(-1)[0])
     return {"run": str(run_dir), "env": env_name, "episodes": episodes, "env_steps": env_steps,
+            "epsilon": epsilon,
             "method": cfg.method, "per_seed": per_seed, "mean": mean, "std": std}

@@ -1,5 +1,7 @@
 """Decentralised evaluation: each agent takes the argmax of its own policy (greedy, as in the
-paper), and, beside it, a sample from it (stochastic, as in training)."""
+paper), and, beside it, a sample from it (stochastic, as in training); on request also the
+argmax with a uniform action at a small rate (epsilon-greedy, DQN's evaluation protocol), which
+tells an argmax that loops or stalls from one that has not learned."""
 
 from __future__ import annotations
 
@@ -26,15 +28,28 @@ def sampled_actions(agents: Any, params: Any, carry: Any, obs_a: Any, starts: ja
     return carry, jax.random.categorical(key, logits, -1).astype(jnp.int32), maps
 
 
+def epsilon_greedy(key: jax.Array, greedy: jax.Array, num_actions: int,
+                   epsilon: float | jax.Array) -> jax.Array:
+    """The actions `greedy` int [...], each replaced by a uniform one of `num_actions` with
+    probability `epsilon`."""
+    k_coin, k_uniform = jax.random.split(key)
+    uniform = jax.random.randint(k_uniform, greedy.shape, 0, num_actions)
+    coin = jax.random.uniform(k_coin, greedy.shape) < epsilon
+    return jnp.where(coin, uniform, greedy).astype(jnp.int32)
+
+
 def greedy_policy(agents: Any, params: Any, divergence: str = "jsd",
                   aggregation: str = "shared", clip_threshold: float = 0.1,
-                  greedy: bool = True):
-    """A rollout policy of the agents' argmax actions (or, not `greedy`, sampled ones); it
-    records (r_JA [N], divergence [N]) of the attention maps when the agents have attention."""
+                  greedy: bool = True, epsilon: float = 0.0):
+    """A rollout policy of the agents' argmax actions (with `epsilon` > 0, epsilon-greedy ones;
+    not `greedy`, sampled ones); it records (r_JA [N], divergence [N]) of the attention maps
+    when the agents have attention."""
 
     def policy(carry, obs, first, key):
         if greedy:
             carry, actions, maps = agents.act_greedy(params, carry, agent_major(obs), first)
+            if epsilon > 0:
+                actions = epsilon_greedy(key, actions, agents.cfg.num_actions, epsilon)
         else:
             carry, actions, maps = sampled_actions(agents, params, carry, agent_major(obs),
                                                    first, key)
@@ -56,7 +71,7 @@ def running_sum(x: jax.Array) -> jax.Array:
 
 def make_evaluate(env: Any, agents: Any, num_episodes: int, divergence: str = "jsd",
                   aggregation: str = "shared", clip_threshold: float = 0.1,
-                  stochastic: bool = True):
+                  stochastic: bool = True, epsilon: float = 0.0):
     """evaluate(params, key) -> dict of scalars over `num_episodes` episodes run in parallel.
 
     `agents` has `.initial_carry(n)` and `.act_greedy(params, carry, obs_a, starts)` returning
@@ -67,7 +82,8 @@ def make_evaluate(env: Any, agents: Any, num_episodes: int, divergence: str = "j
     `stochastic`, the same number of episodes with actions sampled from the policy
     (as in training) gives the same figures under `eval_stoch_...`: a near-uniform recurrent
     policy's argmax can loop (turning on the spot) or deadlock two agents facing each other for
-    the whole episode, so greedy figures alone can hide what the policy has learned.
+    the whole episode, so greedy figures alone can hide what the policy has learned. With
+    `epsilon` > 0, as many epsilon-greedy episodes give them under `eval_eps_...`.
     """
 
     def evaluate(params: Any, key: jax.Array) -> dict[str, jax.Array]:
@@ -75,10 +91,14 @@ def make_evaluate(env: Any, agents: Any, num_episodes: int, divergence: str = "j
         out = run(params, key, True, "eval_")
         if stochastic:
             out.update(run(params, jax.random.fold_in(key, 1), False, "eval_stoch_"))
+        if epsilon > 0:
+            out.update(run(params, jax.random.fold_in(key, 2), True, "eval_eps_", epsilon))
         return out
 
-    def run(params: Any, key: jax.Array, greedy: bool, prefix: str) -> dict[str, jax.Array]:
-        policy = greedy_policy(agents, params, divergence, aggregation, clip_threshold, greedy)
+    def run(params: Any, key: jax.Array, greedy: bool, prefix: str,
+            eps: float = 0.0) -> dict[str, jax.Array]:
+        policy = greedy_policy(agents, params, divergence, aggregation, clip_threshold, greedy,
+                               eps)
         _, traj = rollout(env, policy, key, env.max_steps, num_episodes,
                           agents.initial_carry(num_episodes))
         alive = traj.alive  # [T, N]: the episode had not ended before the step

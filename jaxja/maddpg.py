@@ -46,7 +46,7 @@ import optax
 from jaxja import replay
 from jaxja.agents_io import agent_major
 from jaxja.config import TrainConfig
-from jaxja.evaluation import make_evaluate
+from jaxja.evaluation import epsilon_greedy, make_evaluate
 from jaxja.hparams import HParams, with_hparams
 from jaxja.learner import Learner, Metrics, make_optimizer, run_chunk, training_env
 from jaxja.nets.agents import scalar_inputs
@@ -174,10 +174,8 @@ def explore(key: jax.Array, logits: jax.Array, config: TrainConfig) -> jax.Array
     by a uniform action with probability `maddpg_epsilon` (the replay then holds the states
     the greedy policy reaches, where it may stall)."""
     if config.maddpg_exploration == "epsilon_greedy":
-        k_coin, k_uniform = jax.random.split(key)
-        uniform = jax.random.randint(k_uniform, logits.shape[:-1], 0, logits.shape[-1])
-        coin = jax.random.uniform(k_coin, logits.shape[:-1]) < config.maddpg_epsilon
-        return jnp.where(coin, uniform, jnp.argmax(logits, -1)).astype(jnp.int32)
+        return epsilon_greedy(key, jnp.argmax(logits, -1), logits.shape[-1],
+                              config.maddpg_epsilon)
     sample = gumbel_softmax(key, logits, config.maddpg_gumbel_temperature)
     return jnp.argmax(sample, -1).astype(jnp.int32)
 

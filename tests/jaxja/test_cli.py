@@ -61,6 +61,20 @@ def test_eval_on_a_variant_writes_json(trained, tmp_path):
     assert len(result["per_seed"]["eval_return"]) == 2
 
 
+def test_eval_with_epsilon_adds_an_epsilon_greedy_pass(trained, tmp_path, capsys):
+    out = tmp_path / "eval.json"
+    assert main(["eval", "--run", str(trained), "--episodes", "2", "--epsilon", "0.05",
+                 "--json", str(out)]) == 0
+    result = json.loads(out.read_text())
+    assert result["epsilon"] == 0.05
+    for k in ("eval_return", "eval_stoch_return", "eval_eps_return", "eval_eps_meetings"):
+        assert len(result["per_seed"][k]) == 2, k
+    assert main(["eval", "--run", str(trained), "--epsilon", "2", "--json",
+                 str(tmp_path / "bad.json")]) == 2
+    assert "epsilon=2.0: must be in [0, 1]" in capsys.readouterr().err
+    assert not (tmp_path / "bad.json").exists()
+
+
 def test_eval_refuses_another_number_of_agents(trained, capsys):
     assert main(["eval", "--run", str(trained), "--env", "StagHunt", "--episodes", "2"]) == 2
     assert "agents" in capsys.readouterr().err
