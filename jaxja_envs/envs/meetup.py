@@ -12,7 +12,16 @@ the number of agents), all get +1 and the episode ends.
   moves) gives a spike of up to the grid's diameter.
 * "current_target": last step's distance is measured to THIS step's selected landmark, so every
   agent's distance term is in {-1, 0, +1}: the switches' spikes are gone, the reward still pays
-  moving towards the landmark the group is closest to.
+  moving towards the landmark the group is closest to. It is not a potential difference, so a
+  cycle can pay: an agent that steps back and forth across a cell where the selection
+  switches between two landmarks earns +1 at every step (towards the new target each time),
+  forever, without a meeting.
+* "group": every agent gets the decrease of the selected landmark's summed distance (the least
+  summed distance over the landmarks) divided by the number of agents. A potential difference
+  (a cycle pays 0; an episode's terms sum to the potential's total decrease), with no spikes
+  (it moves by at most 1 per agent and step); the summed reward over agents equals
+  "current_target"'s while the selection does not switch. Every agent shares the group's
+  progress, as it shares the meeting's +1.
 """
 
 import dataclasses
@@ -27,7 +36,7 @@ from jaxja_envs import constants as C
 from jaxja_envs.engine import MultiGridEnv, check_range
 
 LANDMARK = np.array([C.DOOR, C.RED, C.DOOR_LOCKED], np.uint8)
-DISTANCE_REWARDS = ("previous_target", "current_target")
+DISTANCE_REWARDS = ("previous_target", "current_target", "group")
 _FAR = 1 << 20  # distance of a missing landmark (a reset_to layout with fewer than K)
 
 
@@ -112,11 +121,16 @@ class Meetup(MultiGridEnv):
         env = state.env
         dist, target = self._distances(env, state.agent_pos)
         met = dist.sum() == self.num_agents
-        if self.distance_reward == "current_target":
-            past = env.past_landmark_dist[:, target]  # last step's distance to this target
+        if self.distance_reward == "group":  # the least summed distance, before and after
+            gain = (env.past_dist.sum() - dist.sum()) / self.num_agents
+            shaping = jnp.full(dist.shape, gain, jnp.float32)
         else:
-            past = env.past_dist  # last step's distance to last step's target (original)
-        reward = reward + (past - dist).astype(jnp.float32) + met.astype(jnp.float32)
+            if self.distance_reward == "current_target":
+                past = env.past_landmark_dist[:, target]  # last step's distance to this target
+            else:
+                past = env.past_dist  # last step's distance to last step's target (original)
+            shaping = (past - dist).astype(jnp.float32)
+        reward = reward + shaping + met.astype(jnp.float32)
         counts = rules.add_counts(counts, meetings=met)
         env = self._with_past(env._replace(past_dist=dist, target=target), state.agent_pos)
         state = state._replace(env=env)
