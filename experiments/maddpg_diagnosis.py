@@ -40,10 +40,11 @@ def play(run_dir: str, seed: int, episodes: int, key: int = 123):
         obs, st, alive, carry_a = carry
         carry_a, actions, _ = agents.act_greedy(params, carry_a, agent_major(obs),
                                                 jnp.zeros((episodes,), bool))
-        obs, nxt, _, done, _ = jax.vmap(env.step)(jax.random.split(k, episodes), st,
-                                                  actions.T)
+        obs, nxt, reward, done, _ = jax.vmap(env.step)(jax.random.split(k, episodes), st,
+                                                       actions.T)
         moved = (nxt.agent_pos != st.agent_pos).any(-1)
-        out = (nxt.env.past_dist, moved, done, alive, actions.T, nxt.agent_pos, nxt.agent_dir)
+        out = (nxt.env.past_dist, moved, done, alive, actions.T, nxt.agent_pos, nxt.agent_dir,
+               reward)
         return (obs, nxt, alive & ~done, carry_a), out
 
     carry = (obs, st, jnp.ones((episodes,), bool), agents.initial_carry(episodes))
@@ -51,7 +52,8 @@ def play(run_dir: str, seed: int, episodes: int, key: int = 123):
     (last_obs, _, _, _), out = jax.jit(lambda c: jax.lax.scan(step, c, keys))(carry)
     critic = jax.tree.map(lambda x: x[seed], state.critic_params)
     q = critic_values(agents, critic, params, last_obs, run.config)
-    return env, [np.asarray(x) for x in out], np.asarray(st.env.landmark_pos), q
+    return (env, [np.asarray(x) for x in out], np.asarray(st.env.landmark_pos), q,
+            np.asarray(st.env.past_dist))
 
 
 def critic_values(agents, critic_params, actor_params, obs, config):
@@ -90,10 +92,18 @@ def main() -> None:
     p.add_argument("--episodes", type=int, default=128)
     p.add_argument("--show", type=int, default=3, help="failed episodes drawn")
     args = p.parse_args()
-    env, (dist, moved, done, alive, acts, pos, dirs), landmarks, (q, greedy) = play(
-        args.run_dir, args.seed, args.episodes)
+    env, (dist, moved, done, alive, acts, pos, dirs, reward), landmarks, (q, greedy), start = \
+        play(args.run_dir, args.seed, args.episodes)
     num_agents = dist.shape[-1]
     met = (done & alive & (dist.sum(-1) == num_agents)).any(0)
+    # the distance shaping earned, against the decrease of the least summed distance (a
+    # potential): more than it means the agents earn shaping in cycles (distance_reward=
+    # current_target pays a walk back and forth across a switch of the selected landmark)
+    ends = np.where(met, np.argmax(done & alive, 0), len(done) - 1)
+    last_dist = dist[ends, np.arange(len(ends))]
+    shaping = (reward.sum(-1) * alive).sum(0) - met * num_agents
+    print(f"distance shaping earned per episode (summed over agents) {shaping.mean():.2f}, the "
+          f"least summed distance's decrease {(start.sum(-1) - last_dist.sum(-1)).mean():.2f}")
     fail = ~met
     print(f"greedy meeting rate {met.mean():.3f} over {args.episodes} episodes")
     spread = q.max(1) - q.min(1)
