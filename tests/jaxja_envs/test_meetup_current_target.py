@@ -43,9 +43,10 @@ def test_default_is_the_original_and_the_state_unchanged():
         jaxja_envs.make("Meetup", distance_reward="nearest")
 
 
-def test_reset_and_auto_reset_work_under_vmap():
+@pytest.mark.parametrize("reward", ["current_target", "group"])
+def test_reset_and_auto_reset_work_under_vmap(reward):
     env = jaxja_envs.AutoReset(jaxja_envs.make("Meetup", size=6, max_steps=3,
-                                               distance_reward="current_target"))
+                                               distance_reward=reward))
     keys = jax.random.split(jax.random.key(1), 4)
     obs, state = jax.vmap(env.reset)(keys)
     for _t in range(5):

@@ -3,7 +3,6 @@ across a selection switch, the original and `group` (a potential difference) pay
 exact values on scripted steps and against a NumPy potential on random play."""
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -93,13 +92,6 @@ def test_group_reward_matches_a_numpy_potential_on_random_play():
 
 
 def test_group_is_an_allowed_choice():
+    # reset and auto-reset under vmap: test_meetup_current_target.py, for both options
     with pytest.raises(ValueError, match="allowed previous_target, current_target, group"):
         jaxja_envs.make("Meetup", distance_reward="nearest")
-    env = jaxja_envs.AutoReset(jaxja_envs.make("Meetup", size=6, max_steps=3,
-                                               distance_reward="group"))
-    keys = jax.random.split(jax.random.key(1), 4)
-    obs, state = jax.vmap(env.reset)(keys)
-    for _ in range(5):
-        obs, state, reward, done, info = jax.vmap(env.step)(
-            keys, state, jnp.full((4, 3), FWD, jnp.int32))
-        assert np.abs(np.asarray(reward)).max() <= 2.0
