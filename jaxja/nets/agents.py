@@ -27,6 +27,7 @@ import jax.numpy as jnp
 
 from jaxja.nets.config import NetConfig
 from jaxja.nets.conv import Conv3x3
+from jaxja.nets.init import orthogonal
 from jaxja.nets.inputs import agent_patches, position_scale, shared_channels
 from jaxja.nets.spatial_basis import spatial_basis
 
@@ -34,9 +35,15 @@ LSTMState = tuple[jax.Array, jax.Array]  # (c, h), each [B, lstm_size]
 Carry = tuple[LSTMState, LSTMState]  # (actor, critic)
 Outputs = tuple[jax.Array, jax.Array, jax.Array | None]
 
-_HIDDEN_INIT = nn.initializers.orthogonal(2.0**0.5)  # ReLU gain
-_POLICY_INIT = nn.initializers.orthogonal(0.01)  # near-uniform initial policy
-_VALUE_INIT = nn.initializers.orthogonal(1.0)
+# Orthogonal without LAPACK (jaxja/nets/init.py: jaxlib 0.10's batched QR can hang on 2 cores)
+_HIDDEN_INIT = orthogonal(2.0**0.5)  # ReLU gain
+_POLICY_INIT = orthogonal(0.01)  # near-uniform initial policy
+_VALUE_INIT = orthogonal(1.0)
+
+
+def _lstm_cell(size: int) -> nn.OptimizedLSTMCell:
+    """flax's LSTM cell, its orthogonal recurrent kernels drawn without LAPACK."""
+    return nn.OptimizedLSTMCell(size, recurrent_kernel_init=orthogonal(), name="lstm")
 
 
 def _field(obs: Any, name: str) -> Any:
@@ -106,7 +113,7 @@ class _AttentionStep(nn.Module):
         weights = jax.nn.softmax(logits, axis=-1)  # over all H*W cells, per head
         attended = jnp.einsum("bhn,bhnd->bhd", weights, values).reshape(q.shape[0], -1)
         lstm_in = jnp.concatenate([attended, scalars], axis=-1)
-        state, out = nn.OptimizedLSTMCell(cfg.lstm_size, name="lstm")(state, lstm_in)
+        state, out = _lstm_cell(cfg.lstm_size)(state, lstm_in)
         return state, (out, weights)
 
 
@@ -119,7 +126,7 @@ class _LSTMStep(nn.Module):
     def __call__(self, state: LSTMState, xs: tuple) -> tuple[LSTMState, jax.Array]:
         inputs, start = xs
         state = _reset(state, start)
-        state, out = nn.OptimizedLSTMCell(self.cfg.lstm_size, name="lstm")(state, inputs)
+        state, out = _lstm_cell(self.cfg.lstm_size)(state, inputs)
         return state, out
 
 

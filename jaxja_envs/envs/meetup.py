@@ -22,6 +22,11 @@ the number of agents), all get +1 and the episode ends.
   (it moves by at most 1 per agent and step); the summed reward over agents equals
   "current_target"'s while the selection does not switch. Every agent shares the group's
   progress, as it shares the meeting's +1.
+* "personal": every agent has its own potential, the least over the landmarks of its own
+  distance plus the mean of the others' distances, and gets its decrease. A potential difference
+  per agent (a cycle of states pays 0) without spikes (an agent's own step moves its potential by
+  at most 1, the others' steps by at most 1 together), and each agent's own step counts as much
+  as all the others' together, where "group" gives it 1 / (number of agents) of the credit.
 """
 
 import dataclasses
@@ -36,7 +41,8 @@ from jaxja_envs import constants as C
 from jaxja_envs.engine import MultiGridEnv, check_range
 
 LANDMARK = np.array([C.DOOR, C.RED, C.DOOR_LOCKED], np.uint8)
-DISTANCE_REWARDS = ("previous_target", "current_target", "group")
+DISTANCE_REWARDS = ("previous_target", "current_target", "group", "personal")
+_KEEPS_ALL_DISTANCES = ("current_target", "personal")
 _FAR = 1 << 20  # distance of a missing landmark (a reset_to layout with fewer than K)
 
 
@@ -45,8 +51,8 @@ class MeetupState(NamedTuple):
     landmark_valid: jax.Array  # bool[K]
     past_dist: jax.Array  # int32[A]: last step's distance to the selected landmark
     target: jax.Array  # int32: the selected landmark
-    # int32[A, K] last step's distance to every landmark: only with
-    # distance_reward="current_target" (None otherwise, so the default state is unchanged)
+    # int32[A, K] last step's distance to every landmark: only with distance_reward
+    # "current_target" or "personal" (None otherwise, so the default state is unchanged)
     past_landmark_dist: jax.Array | None = None
 
 
@@ -87,9 +93,15 @@ class Meetup(MultiGridEnv):
         target = jnp.argmin(dist.sum(0)).astype(jnp.int32)
         return dist[:, target], target
 
+    def _personal_potential(self, dist: jax.Array) -> jax.Array:
+        """float32[A]: min over landmarks of own distance + the others' mean distance."""
+        others = jnp.maximum(self.num_agents - 1, 1)
+        scaled = others * dist + (dist.sum(0, keepdims=True) - dist)  # int, no rounding
+        return scaled.min(-1).astype(jnp.float32) / others
+
     def _with_past(self, env: MeetupState, agent_pos: jax.Array) -> MeetupState:
-        """Store every landmark's distance for the "current_target" reward."""
-        if self.distance_reward != "current_target":
+        """Store every landmark's distance for the rewards that need it."""
+        if self.distance_reward not in _KEEPS_ALL_DISTANCES:
             return env
         return env._replace(past_landmark_dist=self._all_distances(env, agent_pos))
 
@@ -124,6 +136,10 @@ class Meetup(MultiGridEnv):
         if self.distance_reward == "group":  # the least summed distance, before and after
             gain = (env.past_dist.sum() - dist.sum()) / self.num_agents
             shaping = jnp.full(dist.shape, gain, jnp.float32)
+        elif self.distance_reward == "personal":
+            now = self._all_distances(env, state.agent_pos)
+            shaping = (self._personal_potential(env.past_landmark_dist)
+                       - self._personal_potential(now))
         else:
             if self.distance_reward == "current_target":
                 past = env.past_landmark_dist[:, target]  # last step's distance to this target
