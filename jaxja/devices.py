@@ -53,13 +53,10 @@ def use_host_devices(num_seeds: int, devices: int | None = None,
     return count
 
 
-def seed_devices(num_seeds: int, devices: int | None = None, method: str | None = None,
-                 env_devices: int = 1) -> int:
+def seed_devices(num_seeds: int, devices: int | None = None, env_devices: int = 1) -> int:
     """How many local devices the seeds are split over: `devices`, or (None) all local
     devices when the seeds divide evenly over them, else the most that do; each of them
-    with `env_devices` devices for its envs (`jaxja.env_split`). MADDPG's default on CPU is
-    one device: its program split over host devices hangs in XLA:CPU (README, known
-    issues)."""
+    with `env_devices` devices for its envs (`jaxja.env_split`)."""
     have = jax.local_device_count()
     available = have // env_devices
     if env_devices > 1 and jax.process_count() > 1:
@@ -72,8 +69,6 @@ def seed_devices(num_seeds: int, devices: int | None = None, method: str | None 
     if jax.process_count() > 1:
         return _global_devices(num_seeds, devices, available)
     if devices is None:
-        if method == "maddpg" and jax.default_backend() == "cpu":
-            return 1
         return math.gcd(num_seeds, available)
     if not 1 <= devices <= available:
         per = f" for {env_devices} env devices each" if env_devices > 1 else ""

@@ -75,7 +75,7 @@ class Run:
             config = config.validate()  # before touching the directory or compiling
             for row in rows or ():
                 check_row_settings(config, {k: v for k, v in row.items() if k != "seed"})
-            seed_devices(num_seeds, devices, config.method, config.env_devices)
+            seed_devices(num_seeds, devices, config.env_devices)
         # Process 0 checks, reads and locks the directory; its errors reach every process.
         found = distributed.on_writer(lambda: self._prepare(resume, overwrite, read_only))
         self.release = getattr(self, "_release", lambda: None)
@@ -87,7 +87,7 @@ class Run:
                                                  out=str(self.out)))
             # reading a run (evaluation, pictures) runs no update: its envs need no split
             env_devices = 1 if read_only else config.env_devices
-            self.num_devices = seed_devices(num_seeds, devices, config.method, env_devices)
+            self.num_devices = seed_devices(num_seeds, devices, env_devices)
             # Every leaf of the state and the metrics has the seed axis first: split it.
             self.sharding = seed_sharding(self.num_devices, env_devices)
             if not resume and self.writer:

@@ -69,9 +69,8 @@ def test_device_counts_that_do_not_fit_are_named_before_anything_is_written(tmp_
     with pytest.raises(ValueError, match=f"this process has {have}"):
         Run(preset("tiny"), tmp_path / "run", num_seeds=2 * (have + 1), devices=have + 1)
     assert not (tmp_path / "run").exists()
-    # the default: all local devices the seeds divide over; MADDPG's on CPU: one
+    # the default: all local devices the seeds divide over, for every method
     assert seed_devices(2 * have) == have
-    assert seed_devices(2 * have, method="maddpg") == 1
 
 
 def test_default_uses_the_devices_the_seeds_divide_over(monkeypatch):
@@ -116,14 +115,15 @@ def test_use_host_devices_before_jax_starts(flags, seeds, expected):
     assert "|".join(out.stdout.split("\n")[:3]) == expected
 
 
-@pytest.mark.parametrize("method, split", [("ja", True), ("maddpg", False)])
-def test_the_cli_splits_the_seeds_over_host_devices(tmp_path, method, split):
-    # a fresh process: `jaxja train --seeds 2` on CPU runs its seeds on 2 host devices; not
-    # MADDPG's (regression: its `small` program hung there, every XLA:CPU thread idle)
+@pytest.mark.parametrize("method", ["ja", "maddpg"])
+def test_the_cli_splits_the_seeds_over_host_devices(tmp_path, method):
+    # a fresh process: `jaxja train --seeds 2` on CPU runs its seeds on 2 host devices, MADDPG's
+    # too (its `small` program hung there until the orthogonal init stopped calling LAPACK:
+    # tests/jaxja/test_init.py)
     env = {**os.environ, "JAX_PLATFORMS": "cpu"}
     out = subprocess.run([sys.executable, "-m", "jaxja", "train", "--preset", "tiny",
                           "--method", method, "--seeds", "2", "--total-steps", "128", "--out",
                           str(tmp_path / "r"), "--no-progress", "--no-attention"], env=env,
                          capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-2000:]
-    assert ("seeds split over 2 devices" in out.stdout + out.stderr) == split
+    assert "seeds split over 2 devices" in out.stdout + out.stderr
