@@ -27,6 +27,13 @@ the number of agents), all get +1 and the episode ends.
   per agent (a cycle of states pays 0) without spikes (an agent's own step moves its potential by
   at most 1, the others' steps by at most 1 together), and each agent's own step counts as much
   as all the others' together, where "group" gives it 1 / (number of agents) of the credit.
+* "start_target": both distances are measured to the landmark selected at the step's start
+  (last step's), so each agent's term is its own step's effect, in {-1, 0, +1}, the others'
+  steps do not enter it, and it equals "current_target"'s while the selection does not switch.
+  Not a potential difference, but bounded by one: an agent's term is at most the decrease of
+  its least (own + others' summed) distance over the landmarks, so a walk of one agent that
+  returns to where it started pays at most 0, and so does the agents' summed reward over any
+  cycle of states (it is at most the least summed distance's decrease at every step).
 """
 
 import dataclasses
@@ -41,7 +48,8 @@ from jaxja_envs import constants as C
 from jaxja_envs.engine import MultiGridEnv, check_range
 
 LANDMARK = np.array([C.DOOR, C.RED, C.DOOR_LOCKED], np.uint8)
-DISTANCE_REWARDS = ("previous_target", "current_target", "group", "personal")
+DISTANCE_REWARDS = ("previous_target", "current_target", "group", "personal",
+                    "start_target")
 _KEEPS_ALL_DISTANCES = ("current_target", "personal")
 _FAR = 1 << 20  # distance of a missing landmark (a reset_to layout with fewer than K)
 
@@ -136,6 +144,9 @@ class Meetup(MultiGridEnv):
         if self.distance_reward == "group":  # the least summed distance, before and after
             gain = (env.past_dist.sum() - dist.sum()) / self.num_agents
             shaping = jnp.full(dist.shape, gain, jnp.float32)
+        elif self.distance_reward == "start_target":  # this step's distance to last target
+            now = self._all_distances(env, state.agent_pos)[:, env.target]
+            shaping = (env.past_dist - now).astype(jnp.float32)
         elif self.distance_reward == "personal":
             now = self._all_distances(env, state.agent_pos)
             shaping = (self._personal_potential(env.past_landmark_dist)

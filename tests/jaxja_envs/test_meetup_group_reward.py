@@ -35,6 +35,12 @@ def test_current_target_pays_a_walk_back_and_forth_across_a_switch():
     np.testing.assert_array_equal(_cycles("current_target", 5), [10.0, 0.0])
 
 
+def test_start_target_charges_a_walk_back_and_forth_across_a_switch():
+    # a0 steps to (5,5): measured to L0 (the target at the step's start), 7 -> 8 (-1); back to
+    # (4,5): measured to L1, 1 -> 2 (-1). current_target pays +1 for each of these steps
+    np.testing.assert_array_equal(_cycles("start_target", 5), [-10.0, 0.0])
+
+
 @pytest.mark.parametrize("reward", ["previous_target", "group", "personal"])
 def test_potential_rewards_pay_nothing_over_a_cycle(reward):
     np.testing.assert_array_equal(_cycles(reward, 5), [0.0, 0.0])
@@ -132,8 +138,34 @@ def test_potential_rewards_match_numpy_on_random_play(reward, expected_shaping, 
     assert alive.sum() < n  # some episodes met: the meeting steps were checked too
 
 
+def test_start_target_is_each_agents_step_to_the_target_selected_before_it():
+    env = jaxja_envs.make("Meetup", size=5, distance_reward="start_target")
+    n = 64
+    reset = jax.jit(jax.vmap(env.reset))
+    step = jax.jit(jax.vmap(env.step))
+    obs, state = reset(jax.random.split(jax.random.key(5), n))
+    alive, switches = np.ones(n, bool), 0
+    for t in range(60):
+        target = np.asarray(state.env.target)  # selected at the step's start
+        before = _distances(np.asarray(state.agent_pos), np.asarray(state.env.landmark_pos))
+        k_act, k_step = jax.random.split(jax.random.key(200 + t))
+        actions = jax.random.randint(k_act, (n, env.num_agents), 0, 7)
+        obs, state, reward, done, info = step(jax.random.split(k_step, n), state, actions)
+        after = _distances(np.asarray(state.agent_pos), np.asarray(state.env.landmark_pos))
+        shaping = np.asarray(reward) - np.asarray(info["events"]["meetings"])[:, None]
+        rows = np.arange(n)
+        expected = before[rows, :, target] - after[rows, :, target]  # [N, A]
+        np.testing.assert_array_equal(shaping[alive], expected[alive])
+        # the agents' sum never exceeds the least summed distance's decrease (cycles pay <= 0)
+        least_decrease = before.sum(1).min(-1) - after.sum(1).min(-1)
+        assert (shaping.sum(1)[alive] <= least_decrease[alive] + 1e-6).all()
+        switches += int((np.asarray(state.env.target) != target)[alive].sum())
+        alive &= ~np.asarray(done)
+    assert switches > 0 and alive.sum() < n  # switches and meetings were both checked
+
+
 def test_group_and_personal_are_allowed_choices():
     # reset and auto-reset under vmap: test_meetup_current_target.py, for every option
-    allowed = "allowed previous_target, current_target, group, personal"
+    allowed = "allowed previous_target, current_target, group, personal, start_target"
     with pytest.raises(ValueError, match=allowed):
         jaxja_envs.make("Meetup", distance_reward="nearest")
