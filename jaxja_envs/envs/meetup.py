@@ -97,9 +97,9 @@ class Meetup(MultiGridEnv):
         return jnp.where(env.landmark_valid[None, :], dist, _FAR)
 
     def _distances(self, env: MeetupState, agent_pos: jax.Array):
+        """Every agent's distance to every landmark [A, K], and the selected landmark."""
         dist = self._all_distances(env, agent_pos)
-        target = jnp.argmin(dist.sum(0)).astype(jnp.int32)
-        return dist[:, target], target
+        return dist, jnp.argmin(dist.sum(0)).astype(jnp.int32)
 
     def _personal_potential(self, dist: jax.Array) -> jax.Array:
         """float32[A]: min over landmarks of own distance + the others' mean distance."""
@@ -107,11 +107,13 @@ class Meetup(MultiGridEnv):
         scaled = others * dist + (dist.sum(0, keepdims=True) - dist)  # int, no rounding
         return scaled.min(-1).astype(jnp.float32) / others
 
-    def _with_past(self, env: MeetupState, agent_pos: jax.Array) -> MeetupState:
-        """Store every landmark's distance for the rewards that need it."""
+    def _remember(self, env: MeetupState, dist: jax.Array, target: jax.Array) -> MeetupState:
+        """Keep this step's distances [A, K] and target for the next step's reward (every
+        landmark's distance only for the rewards that need it)."""
+        env = env._replace(past_dist=dist[:, target], target=target)
         if self.distance_reward not in _KEEPS_ALL_DISTANCES:
             return env
-        return env._replace(past_landmark_dist=self._all_distances(env, agent_pos))
+        return env._replace(past_landmark_dist=dist)
 
     def _init_env(self, seed, state):
         grid = state.grid
@@ -120,8 +122,7 @@ class Meetup(MultiGridEnv):
         valid = jnp.arange(self.num_landmarks) < is_landmark.sum()
         pos = jnp.stack([idx % self.width, idx // self.width], -1).astype(jnp.int32)
         env = MeetupState(pos, valid, jnp.zeros((self.num_agents,), jnp.int32), jnp.int32(0))
-        dist, target = self._distances(env, state.agent_pos)
-        return self._with_past(env._replace(past_dist=dist, target=target), state.agent_pos)
+        return self._remember(env, *self._distances(env, state.agent_pos))
 
     def reset(self, key):
         # reset_to reads landmarks in row-major order; a fresh episode shuffles them so that
@@ -133,22 +134,20 @@ class Meetup(MultiGridEnv):
                                self.num_landmarks)
         env = env._replace(landmark_pos=env.landmark_pos[perm],
                            landmark_valid=env.landmark_valid[perm])
-        dist, target = self._distances(env, state.agent_pos)
-        env = self._with_past(env._replace(past_dist=dist, target=target), state.agent_pos)
+        env = self._remember(env, *self._distances(env, state.agent_pos))
         return obs, state._replace(env=env)
 
     def _end_step(self, seed, state, reward, counts):
         env = state.env
-        dist, target = self._distances(env, state.agent_pos)
+        now, target = self._distances(env, state.agent_pos)  # [A, K]
+        dist = now[:, target]
         met = dist.sum() == self.num_agents
         if self.distance_reward == "group":  # the least summed distance, before and after
             gain = (env.past_dist.sum() - dist.sum()) / self.num_agents
             shaping = jnp.full(dist.shape, gain, jnp.float32)
         elif self.distance_reward == "start_target":  # this step's distance to last target
-            now = self._all_distances(env, state.agent_pos)[:, env.target]
-            shaping = (env.past_dist - now).astype(jnp.float32)
+            shaping = (env.past_dist - now[:, env.target]).astype(jnp.float32)
         elif self.distance_reward == "personal":
-            now = self._all_distances(env, state.agent_pos)
             shaping = (self._personal_potential(env.past_landmark_dist)
                        - self._personal_potential(now))
         else:
@@ -159,6 +158,5 @@ class Meetup(MultiGridEnv):
             shaping = (past - dist).astype(jnp.float32)
         reward = reward + shaping + met.astype(jnp.float32)
         counts = rules.add_counts(counts, meetings=met)
-        env = self._with_past(env._replace(past_dist=dist, target=target), state.agent_pos)
-        state = state._replace(env=env)
+        state = state._replace(env=self._remember(env, now, target))
         return state, reward, met, counts
