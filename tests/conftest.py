@@ -16,9 +16,11 @@ jax.config.update("jax_persistent_cache_min_compile_time_secs",
                   float(os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"]))
 
 # Most tests compile more than they run: XLA's LLVM backend at -O0 compiles about twice as
-# fast (for the workers and, through the environment, the CLI subprocesses). The learning tests
-# compile their training chunk at full optimisation (tests/full_opt.py). JAXJA_TEST_OPT=full
-# runs the whole suite as users run it.
+# fast, and XLA:CPU's older (non-MLIR) fusion emitters take a third less CPU again (the tiny
+# Meetup ja chunk: 14.5 s against 22.1 s, the same run time); for the workers and, through the
+# environment, the CLI subprocesses. The learning tests compile their training chunk as users
+# do (tests/full_opt.py). JAXJA_TEST_OPT=full runs the whole suite as users run it.
 if os.environ.get("JAXJA_TEST_OPT") != "full":
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "")
-                               + " --xla_backend_optimization_level=0").strip()
+                               + " --xla_backend_optimization_level=0"
+                               + " --xla_cpu_use_fusion_emitters=false").strip()

@@ -4,7 +4,8 @@ training chunk with full optimisation through `compiled`."""
 
 import jax
 
-FULL_OPT = {"xla_backend_optimization_level": 2}  # XLA's default
+FULL_OPT = {"xla_backend_optimization_level": 2,  # XLA's defaults
+            "xla_cpu_use_fusion_emitters": True}
 
 
 def compiled(fn, *args):
