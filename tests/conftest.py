@@ -17,7 +17,8 @@ jax.config.update("jax_persistent_cache_min_compile_time_secs",
 
 # Most tests compile more than they run: XLA's LLVM backend at -O0 compiles about twice as
 # fast, and XLA:CPU's older (non-MLIR) fusion emitters take a third less CPU again (the tiny
-# Meetup ja chunk: 14.5 s against 22.1 s, the same run time); for the workers and, through the
+# Meetup ja chunk: 14.5 s against 22.1 s, the same run time; at full optimisation they are
+# slower, so the product keeps XLA's defaults); for the workers and, through the
 # environment, the CLI subprocesses. The learning tests compile their training chunk as users
 # do (tests/full_opt.py). JAXJA_TEST_OPT=full runs the whole suite as users run it.
 if os.environ.get("JAXJA_TEST_OPT") != "full":
