@@ -21,7 +21,13 @@ jax.config.update("jax_persistent_cache_min_compile_time_secs",
 # slower, so the product keeps XLA's defaults); for the workers and, through the
 # environment, the CLI subprocesses. The learning tests compile their training chunk as users
 # do (tests/full_opt.py). JAXJA_TEST_OPT=full runs the whole suite as users run it.
+# XLA aborts on a flag it does not know: the emitters' flag only where it was tried (jaxlib
+# 0.10; not in the 0.4.35 that the environments' tests also pass on).
 if os.environ.get("JAXJA_TEST_OPT") != "full":
+    import jaxlib
+
+    older_emitters = tuple(int(p) for p in jaxlib.__version__.split(".")[:2]) >= (0, 10)
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "")
                                + " --xla_backend_optimization_level=0"
-                               + " --xla_cpu_use_fusion_emitters=false").strip()
+                               + (" --xla_cpu_use_fusion_emitters=false" if older_emitters
+                                  else "")).strip()
