@@ -26,8 +26,9 @@ jax.config.update("jax_persistent_cache_min_compile_time_secs",
 if os.environ.get("JAXJA_TEST_OPT") != "full":
     import jaxlib
 
-    older_emitters = tuple(int(p) for p in jaxlib.__version__.split(".")[:2]) >= (0, 10)
+    from tests.full_opt import OLDER_EMITTERS
+
+    known = tuple(int(p) for p in jaxlib.__version__.split(".")[:2]) >= (0, 10)
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "")
                                + " --xla_backend_optimization_level=0"
-                               + (" --xla_cpu_use_fusion_emitters=false" if older_emitters
-                                  else "")).strip()
+                               + (" " + OLDER_EMITTERS if known else "")).strip()

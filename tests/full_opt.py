@@ -6,11 +6,12 @@ import os
 
 import jax
 
-FULL_OPT = {"xla_backend_optimization_level": 2}  # XLA's defaults
-if "--xla_cpu_use_fusion_emitters=false" in os.environ.get("XLA_FLAGS", ""):  # conftest's
-    FULL_OPT["xla_cpu_use_fusion_emitters"] = True
+OLDER_EMITTERS = "--xla_cpu_use_fusion_emitters=false"  # the suite's, beside -O0 (conftest)
+FULL_OPT = {"xla_backend_optimization_level": 2}  # XLA's default
 
 
 def compiled(fn, *args):
     """`jax.jit(fn)` compiled for `args` at XLA's full optimisation (whatever XLA_FLAGS say)."""
-    return jax.jit(fn).lower(*args).compile(compiler_options=FULL_OPT)
+    emitters = ({"xla_cpu_use_fusion_emitters": True}
+                if OLDER_EMITTERS in os.environ.get("XLA_FLAGS", "") else {})
+    return jax.jit(fn).lower(*args).compile(compiler_options=FULL_OPT | emitters)
