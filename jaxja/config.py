@@ -87,6 +87,11 @@ class TrainConfig:
     maddpg_critic_scale: int = setting(1, "MADDPG critics' width: their image embedding "
                                        "(num_heads x head_dim) and fc layers are this many "
                                        "times the actors' (1: the same, as openai/maddpg)")
+    maddpg_advantage_alpha: float = setting(0.0, "MADDPG advantage learning (Bellemare et al. "
+                                            "2016; needs per_action critics): the critics' "
+                                            "targets less alpha times the own action's gap "
+                                            "to the best action, widening the gaps "
+                                            "1 / (1 - alpha) times (0: off, openai/maddpg)")
     # experts (the paper's section 5.3): frozen agents loaded from another run
     experts: str = setting("", "run directory whose final checkpoint gives frozen expert "
                            "agents ('' for none); they act and attend but never learn")
@@ -144,6 +149,13 @@ class TrainConfig:
                      "clip_threshold"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}: must be >= 0")
+        if not 0 <= self.maddpg_advantage_alpha < 1:
+            raise ValueError(f"maddpg_advantage_alpha={self.maddpg_advantage_alpha!r}: must be "
+                             "in [0, 1) (0: off)")
+        if self.maddpg_advantage_alpha > 0 and self.maddpg_critic != "per_action":
+            raise ValueError("maddpg_advantage_alpha > 0 needs maddpg_critic='per_action' (a "
+                             "value per own action to take the best of); got "
+                             f"maddpg_critic={self.maddpg_critic!r}")
         if self.maddpg_actor_objective == "expected" and self.maddpg_critic != "per_action":
             raise ValueError("maddpg_actor_objective='expected' needs maddpg_critic="
                              "'per_action' (a value per own action to average); got "

@@ -18,6 +18,8 @@
   is a hard Gumbel-softmax sample of target actor j on s' (its argmax with
   `maddpg_target_actions="greedy"`) and a the buffer's one-hot actions.
   Time-outs bootstrap from their final observation (stored as s'); terminations do not.
+  With `maddpg_advantage_alpha` > 0 (per-action critics), y_i less alpha (max_k Q'_i(s, k) -
+  Q'_i(s, a_i)): advantage learning (Bellemare et al., 2016), wider action gaps.
   With `maddpg_n_step` n > 1, r_i is the replay's n-step return sum_k gamma^k r_i,k (cut at
   the episode's end, uncorrected for the exploring actions in it), s' the window's last next
   observation and gamma becomes gamma^steps (`replay.sample_n_step`).
@@ -77,6 +79,17 @@ def critic_targets(rewards: jax.Array, terminated: jax.Array, next_q: jax.Array,
     return rewards + discount * (1.0 - terminated.astype(rewards.dtype)) * next_q
 
 
+def advantage_learning(y: jax.Array, values: jax.Array, actions: jax.Array,
+                       alpha: float) -> jax.Array:
+    """Bellemare et al. (2016)'s advantage-learning targets: y - alpha (max_k Q'(s, k) -
+    Q'(s, a)), with `values` [..., n] the target critic's value of each own action on s and
+    `actions` [..., n] the one-hot action taken. Its fixed point keeps the best action's value
+    and widens every gap 1 / (1 - alpha) times: under Meetup's shaping a wasted step costs
+    only (1 - gamma) V, within the critics' error."""
+    gap = values.max(-1) - (values * actions).sum(-1)
+    return y - alpha * gap
+
+
 def polyak(target: Any, online: Any, tau: float) -> Any:
     """target <- (1 - tau) * target + tau * online, leaf by leaf."""
     return jax.tree.map(lambda t, o: (1.0 - tau) * t + tau * o, target, online)
@@ -132,13 +145,14 @@ def actor_logits(nets: Nets, params: Any, obs_a: Any) -> jax.Array:
 
 
 def critic_q(nets: Nets, params: Any, image: jax.Array, scalars: jax.Array,
-             actions: jax.Array, obs: Any) -> jax.Array:
+             actions: jax.Array, obs: Any, all_values: bool = False) -> jax.Array:
     """Stacked critics [A] on a shared input: image [B, ...], scalars [B, A, F], actions
     [B, A, n] or per critic [A, B, A, n] (then vmapped too), obs (positions [B, A, 2] and
-    directions [B, A] read) -> Q [A, B]."""
+    directions [B, A] read) -> Q [A, B] (with `all_values`: [A, B, n], a value per own action)."""
     axis = 0 if actions.ndim == 4 else None
     agents = jnp.arange(scalars.shape[-2])
-    return jax.vmap(nets.critic.apply, in_axes=(0, None, None, axis, None, None, 0))(
+    apply = functools.partial(nets.critic.apply, all_values=all_values)
+    return jax.vmap(apply, in_axes=(0, None, None, axis, None, None, 0))(
         params, image, scalars, actions, obs.position, obs.direction, agents)
 
 
@@ -268,7 +282,14 @@ def targets_of(nets: Nets, config: TrainConfig, st: MADDPGState, batch: replay.T
     next_actions = target_actions(key, next_logits, config)
     next_q = critic_q(nets, st.target_critic_params, next_image, next_scal,
                       next_actions.swapaxes(0, 1), nxt)
-    return critic_targets(batch.rewards.T, batch.terminated[None], next_q, discount[None])
+    y = critic_targets(batch.rewards.T, batch.terminated[None], next_q, discount[None])
+    if config.maddpg_advantage_alpha == 0:
+        return y
+    taken = jax.nn.one_hot(batch.actions, config.net.num_actions)  # [B, A, n]
+    values = critic_q(nets, st.target_critic_params, batch.obs.image,
+                      scalar_inputs(batch.obs, nets.agents.cfg), taken, batch.obs,
+                      all_values=True)  # [A, B, n]
+    return advantage_learning(y, values, taken.swapaxes(0, 1), config.maddpg_advantage_alpha)
 
 
 def apply_grads(tx: optax.GradientTransformation, params: Any, grads: Any,

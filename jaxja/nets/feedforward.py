@@ -76,7 +76,8 @@ class CentralCritic(nn.Module):
     @nn.compact
     def __call__(self, image: jax.Array, scalars: jax.Array, actions: jax.Array,
                  positions: jax.Array | None = None, directions: jax.Array | None = None,
-                 agent: jax.Array | int = 0) -> jax.Array:
+                 agent: jax.Array | int = 0, all_values: bool = False) -> jax.Array:
+        """Q [...]; with `all_values` (per_action only) the value of each own action [..., n]."""
         cfg = self.cfg
         lead = scalars.shape[:-2]
         num_agents = scalars.shape[-2]
@@ -91,5 +92,5 @@ class CentralCritic(nn.Module):
         x = jnp.concatenate([emb, s, inputs.reshape(lead + (-1,))], axis=-1)
         q = _Head(cfg, cfg.num_actions if self.per_action else 1, _VALUE_INIT, name="head")(x)
         if self.per_action:
-            return (q * (actions * mine).sum(-2)).sum(-1)
+            return q if all_values else (q * (actions * mine).sum(-2)).sum(-1)
         return q[..., 0]

@@ -560,3 +560,66 @@ def test_critic_scale_widens_the_critics_embedding_and_fc_layers_only():
     assert conv and all(broad[k] == narrow[k] for k in conv)
     with pytest.raises(ValueError, match="maddpg_critic_scale=0: must be an integer >= 1"):
         PER_ACTION.replace(maddpg_critic_scale=0).validate()
+
+
+def test_advantage_learning_targets_match_numpy():
+    # y - alpha (max_k Q'(s, k) - Q'(s, a)): the best action's target is unchanged, the others
+    # fall by alpha times their gap; alpha 0 leaves y as it is
+    from jaxja.maddpg import advantage_learning
+
+    rng = np.random.default_rng(7)
+    y, values = rng.normal(size=(3, 10)), rng.normal(size=(3, 10, 7))
+    taken = rng.integers(0, 7, (3, 10))
+    onehot = np.eye(7)[taken]
+    expected = y - 0.6 * (values.max(-1) - np.take_along_axis(values, taken[..., None], -1)[..., 0])
+    got = np.asarray(advantage_learning(jnp.asarray(y), jnp.asarray(values),
+                                        jnp.asarray(onehot), 0.6))
+    np.testing.assert_allclose(got, expected, rtol=1e-6)
+    best = taken == values.argmax(-1)
+    np.testing.assert_allclose(got[best], y[best], rtol=1e-6)
+    assert (got[~best] < y[~best]).all()
+    np.testing.assert_allclose(np.asarray(advantage_learning(
+        jnp.asarray(y), jnp.asarray(values), jnp.asarray(onehot), 0.0)), y, rtol=1e-6)
+
+
+def test_advantage_learning_reads_the_target_critics_own_action_values_on_s():
+    # the wiring: targets with alpha less those without = alpha times the gap of each agent's
+    # buffer action on s, its target critic's values computed here one own action at a time
+    from types import SimpleNamespace
+
+    from jaxja.maddpg import targets_of
+
+    nets, actor, critic, (image, scal, actions, obs), _ = _actor_loss_setup(True)
+    rng = np.random.default_rng(8)
+    num_agents, batch_size = 3, image.shape[0]
+    stack = lambda p: jax.tree.map(  # noqa: E731  three different agents
+        lambda x: jnp.stack([x, 1.1 * x + 0.05, 0.9 * x - 0.05]), p)
+    st = SimpleNamespace(target_actor_params=stack(actor), target_critic_params=stack(critic))
+    taken = rng.integers(0, 7, (batch_size, num_agents))
+    info = {"final_obs": _obs(rng, batch_size, num_agents, size=5, k=0),
+            "terminated": jnp.zeros((batch_size,), bool)}
+    batch = replay.make_transitions(obs, jnp.asarray(taken),
+                                    jnp.asarray(rng.normal(size=(batch_size, num_agents))), info)
+    discount, key = jnp.full((batch_size,), 0.9), jax.random.key(0)
+    plain = PER_ACTION.replace(maddpg_target_actions="greedy")
+    y0 = np.asarray(targets_of(nets, plain, st, batch, discount, key))
+    y1 = np.asarray(targets_of(nets, plain.replace(maddpg_advantage_alpha=0.5), st, batch,
+                               discount, key))
+    onehot = jax.nn.one_hot(jnp.asarray(taken), 7)
+    gaps = np.zeros((num_agents, batch_size))
+    for i in range(num_agents):
+        params = jax.tree.map(lambda x, i=i: x[i], st.target_critic_params)
+        values = np.stack([np.asarray(nets.critic.apply(
+            params, image, scal, onehot.at[:, i].set(jax.nn.one_hot(k, 7)), obs.position,
+            obs.direction, i)) for k in range(7)], -1)  # [B, 7]
+        gaps[i] = values.max(-1) - values[np.arange(batch_size), taken[:, i]]
+    assert gaps.max() > 1e-3  # some buffer actions are not their critic's best
+    np.testing.assert_allclose(y0 - y1, 0.5 * gaps, rtol=1e-4, atol=1e-6)
+
+
+def test_advantage_learning_settings_are_checked():
+    with pytest.raises(ValueError, match=r"maddpg_advantage_alpha=1.0: must be in \[0, 1\)"):
+        PER_ACTION.replace(maddpg_advantage_alpha=1.0).validate()
+    with pytest.raises(ValueError, match="maddpg_advantage_alpha > 0 needs maddpg_critic="
+                                         "'per_action'"):
+        SEEING.replace(maddpg_advantage_alpha=0.5).validate()
