@@ -15,17 +15,13 @@ from jaxja.agents_io import add_time, agent_major
 from jaxja_envs.rollout import random_policy, rollout
 
 
-def sampled_actions(agents: Any, params: Any, carry: Any, obs_a: Any, starts: jax.Array,
-                    key: jax.Array):
-    """One step of the stochastic policy (the one that acts in training): (carry, actions
-    int32[A, N], maps [A, N, H, W] or None). Recurrent agents (`jaxja.policy.Agents`) and
-    MADDPG's feed-forward actors (the Gumbel-max sample of training is a categorical sample)."""
+def step_logits(agents: Any, params: Any, carry: Any, obs_a: Any, starts: jax.Array):
+    """One step of the agents' policy: (carry, logits [A, N, n], maps [A, N, H, W] or None).
+    Recurrent agents (`jaxja.policy.Agents`) and MADDPG's feed-forward actors."""
     if hasattr(agents, "apply"):
         carry, logits, _, maps = agents.apply(params, carry, add_time(obs_a), starts[None])
-        logits, maps = logits[:, 0], None if maps is None else maps[:, 0]
-    else:
-        logits, maps = agents.logits_of(params, obs_a), None
-    return carry, jax.random.categorical(key, logits, -1).astype(jnp.int32), maps
+        return carry, logits[:, 0], None if maps is None else maps[:, 0]
+    return carry, agents.logits_of(params, obs_a), None
 
 
 def epsilon_greedy(key: jax.Array, greedy: jax.Array, num_actions: int,
@@ -40,19 +36,17 @@ def epsilon_greedy(key: jax.Array, greedy: jax.Array, num_actions: int,
 
 def greedy_policy(agents: Any, params: Any, divergence: str = "jsd",
                   aggregation: str = "shared", clip_threshold: float = 0.1,
-                  greedy: bool = True, epsilon: float = 0.0):
-    """A rollout policy of the agents' argmax actions (with `epsilon` > 0, epsilon-greedy ones;
-    not `greedy`, sampled ones); it records (r_JA [N], divergence [N]) of the attention maps
-    when the agents have attention."""
+                  greedy: bool | jax.Array = True, epsilon: float | jax.Array = 0.0):
+    """A rollout policy of the agents' argmax actions (epsilon-greedy ones with `epsilon` >
+    0; sampled ones where `greedy` is False). `greedy` and `epsilon` may be traced (the
+    evaluation vmaps its passes over them); it records (r_JA [N], divergence [N]) of the
+    attention maps when the agents have attention."""
 
     def policy(carry, obs, first, key):
-        if greedy:
-            carry, actions, maps = agents.act_greedy(params, carry, agent_major(obs), first)
-            if epsilon > 0:
-                actions = epsilon_greedy(key, actions, agents.cfg.num_actions, epsilon)
-        else:
-            carry, actions, maps = sampled_actions(agents, params, carry, agent_major(obs),
-                                                   first, key)
+        carry, logits, maps = step_logits(agents, params, carry, agent_major(obs), first)
+        argmax = epsilon_greedy(key, jnp.argmax(logits, -1), logits.shape[-1], epsilon)
+        sampled = jax.random.categorical(key, logits, -1).astype(jnp.int32)
+        actions = jnp.where(greedy, argmax, sampled)
         out = ()
         if maps is not None:
             per_env = maps.swapaxes(0, 1)  # [N, A, H, W]
@@ -74,8 +68,8 @@ def make_evaluate(env: Any, agents: Any, num_episodes: int, divergence: str = "j
                   stochastic: bool = True, epsilon: float = 0.0):
     """evaluate(params, key) -> dict of scalars over `num_episodes` episodes run in parallel.
 
-    `agents` has `.initial_carry(n)` and `.act_greedy(params, carry, obs_a, starts)` returning
-    (carry, actions [A, N], maps [A, N, H, W] or None).
+    `agents` has `.initial_carry(n)` and `.apply` (recurrent: `jaxja.policy.Agents`) or
+    `.logits_of(params, obs_a)` (feed-forward: logits [A, N, n]).
 
     Greedy (argmax) episodes give `eval_return`, `eval_length`, `eval_<event>`, ... as in the
     paper, and with several agents `eval_return_agent<i>`, agent i's share. With
@@ -84,19 +78,28 @@ def make_evaluate(env: Any, agents: Any, num_episodes: int, divergence: str = "j
     policy's argmax can loop (turning on the spot) or deadlock two agents facing each other for
     the whole episode, so greedy figures alone can hide what the policy has learned. With
     `epsilon` > 0, as many epsilon-greedy episodes give them under `eval_eps_...`.
+
+    The passes are one rollout vmapped over them (greedy flag, epsilon, key): traced and
+    compiled once, whatever their number.
     """
+    # (prefix, greedy, epsilon, key's fold-in); the greedy pass uses `key` itself
+    passes = [("eval_", True, 0.0, None)]
+    if stochastic:
+        passes.append(("eval_stoch_", False, 0.0, 1))
+    if epsilon > 0:
+        passes.append(("eval_eps_", True, epsilon, 2))
 
     def evaluate(params: Any, key: jax.Array) -> dict[str, jax.Array]:
-        # The greedy pass uses `key` exactly as before the stochastic pass existed.
-        out = run(params, key, True, "eval_")
-        if stochastic:
-            out.update(run(params, jax.random.fold_in(key, 1), False, "eval_stoch_"))
-        if epsilon > 0:
-            out.update(run(params, jax.random.fold_in(key, 2), True, "eval_eps_", epsilon))
-        return out
+        keys = jnp.stack([key if i is None else jax.random.fold_in(key, i)
+                          for *_, i in passes])
+        greedy = jnp.array([g for _, g, _, _ in passes])
+        eps = jnp.array([e for _, _, e, _ in passes], jnp.float32)
+        outs = jax.vmap(run, in_axes=(None, 0, 0, 0))(params, keys, greedy, eps)
+        return {prefix + k: v[j] for j, (prefix, *_) in enumerate(passes)
+                for k, v in outs.items()}
 
-    def run(params: Any, key: jax.Array, greedy: bool, prefix: str,
-            eps: float = 0.0) -> dict[str, jax.Array]:
+    def run(params: Any, key: jax.Array, greedy: jax.Array,
+            eps: jax.Array) -> dict[str, jax.Array]:
         policy = greedy_policy(agents, params, divergence, aggregation, clip_threshold, greedy,
                                eps)
         _, traj = rollout(env, policy, key, env.max_steps, num_episodes,
@@ -117,7 +120,7 @@ def make_evaluate(env: Any, agents: Any, num_episodes: int, divergence: str = "j
             out["ja_bonus"] = out["divergence"] = jnp.float32(jnp.nan)
         for name, e in traj.info["events"].items():
             out[name] = (e * alive).sum(0).mean()
-        return {prefix + k: v for k, v in out.items()}
+        return out
 
     return evaluate
 

@@ -9,6 +9,8 @@ hangs with every thread idle (seen in the suite, test_maddpg's learning test). T
 initialiser computes the same Q (up to float rounding) with Gram-Schmidt in plain jnp ops.
 """
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -33,6 +35,10 @@ def orthogonal(scale: float = 1.0, column_axis: int = -1) -> jax.nn.initializers
     """`jax.nn.initializers.orthogonal(scale, column_axis)`'s distribution and draws (the same
     normal matrix, Q with the same signs), computed without LAPACK."""
 
+    # jitted with the shape static: flax's `param` traces the initialiser (eval_shape) at
+    # every apply to check the shape, and a jitted function is traced once per shape (the
+    # Gram-Schmidt loop cost ~5 ms of tracing per parameter per apply, ~1 s per chunk).
+    @functools.partial(jax.jit, static_argnums=(1, 2))
     def init(key: jax.Array, shape, dtype=jnp.float32) -> jax.Array:
         n_cols = shape[column_axis]
         n_rows = int(np.prod(shape)) // n_cols
