@@ -65,3 +65,18 @@ def test_evaluate_run_refuses_an_epsilon_outside_0_1(epsilon):
 
     with pytest.raises(ValueError, match=r"epsilon=.*: must be in \[0, 1\]"):
         evaluate_run("/nonexistent-run", epsilon=epsilon)
+
+
+def test_the_passes_trace_the_policy_once():
+    # greedy, stochastic and epsilon-greedy are one rollout vmapped over the passes: the
+    # agents' network is traced (and compiled) once, not once per pass
+    class Counting(PressForward):
+        traces = 0
+
+        def logits_of(self, params, obs_a):
+            Counting.traces += 1
+            return super().logits_of(params, obs_a)
+
+    env = jaxja_envs.make("Empty", size=5)
+    jax.jit(make_evaluate(env, Counting(), 4, epsilon=0.1)).lower(None, jax.random.key(0))
+    assert Counting.traces == 1
