@@ -77,6 +77,10 @@ def test_the_passes_trace_the_policy_once():
             Counting.traces += 1
             return super().logits_of(params, obs_a)
 
+        def act_greedy(self, params, carry, obs_a, starts):
+            Counting.traces += 1
+            return super().act_greedy(params, carry, obs_a, starts)
+
     env = jaxja_envs.make("Empty", size=5)
     jax.jit(make_evaluate(env, Counting(), 4, epsilon=0.1)).lower(None, jax.random.key(0))
     assert Counting.traces == 1
