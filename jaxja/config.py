@@ -13,7 +13,7 @@ from jaxja.nets.config import NetConfig
 
 METHODS = ("ippo", "attention", "ja", "maddpg")
 MADDPG_CRITICS = ("action_input", "per_action")
-MADDPG_TARGET_ACTIONS = ("sample", "greedy")
+MADDPG_TARGET_ACTIONS = ("sample", "greedy", "critic_max")
 MADDPG_EXPLORATIONS = ("gumbel", "epsilon_greedy")
 MADDPG_ACTOR_OBJECTIVES = ("gumbel", "expected")
 DIVERGENCES = ("jsd", "kl", "clipped_jsd")
@@ -66,9 +66,11 @@ class TrainConfig:
                                  "(per_action)", MADDPG_CRITICS)
     maddpg_target_actions: str = setting("sample", "MADDPG critic targets' next actions: "
                                          "Gumbel-softmax samples of the target actors "
-                                         "(openai/maddpg) or their argmax (greedy, as "
-                                         "DDPG's deterministic target policy)",
-                                         MADDPG_TARGET_ACTIONS)
+                                         "(openai/maddpg), their argmax (greedy, as "
+                                         "DDPG's deterministic target policy), or "
+                                         "critic_max (the others' argmax, the own action "
+                                         "the target critic values most, as Q-learning; "
+                                         "per_action critics)", MADDPG_TARGET_ACTIONS)
     maddpg_exploration: str = setting("gumbel", "MADDPG acting while training: Gumbel-softmax "
                                       "samples of the actors (openai/maddpg) or "
                                       "epsilon_greedy (their argmax, a uniform action with "
@@ -152,6 +154,10 @@ class TrainConfig:
         if not 0 <= self.maddpg_advantage_alpha < 1:
             raise ValueError(f"maddpg_advantage_alpha={self.maddpg_advantage_alpha!r}: must be "
                              "in [0, 1) (0: off)")
+        if self.maddpg_target_actions == "critic_max" and self.maddpg_critic != "per_action":
+            raise ValueError("maddpg_target_actions='critic_max' needs maddpg_critic="
+                             "'per_action' (a value per own action to take the best of); got "
+                             f"maddpg_critic={self.maddpg_critic!r}")
         if self.maddpg_advantage_alpha > 0 and self.maddpg_critic != "per_action":
             raise ValueError("maddpg_advantage_alpha > 0 needs maddpg_critic='per_action' (a "
                              "value per own action to take the best of); got "

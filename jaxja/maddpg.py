@@ -16,7 +16,9 @@
   (`"per_action"`: Q_i = sum_k a_i[k] q_ik, so the own action's effect is an output).
   Critic loss: (Q_i(s, a) - y_i)^2, y_i = r_i + gamma (1 - terminated) Q'_i(s', a'), where a'_j
   is a hard Gumbel-softmax sample of target actor j on s' (its argmax with
-  `maddpg_target_actions="greedy"`) and a the buffer's one-hot actions.
+  `maddpg_target_actions="greedy"`; with `"critic_max"` the others' argmax and, for agent i
+  itself, max over its own next actions of Q'_i, as Q-learning) and a the buffer's one-hot
+  actions.
   Time-outs bootstrap from their final observation (stored as s'); terminations do not.
   With `maddpg_advantage_alpha` > 0 (per-action critics), y_i less alpha (max_k Q'_i(s, k) -
   Q'_i(s, a_i)): advantage learning (Bellemare et al., 2016), wider action gaps.
@@ -265,7 +267,7 @@ def target_actions(key: jax.Array, logits: jax.Array, config: TrainConfig) -> ja
     """The target actors' one-hot next actions: a hard Gumbel-softmax sample, or the argmax
     (`maddpg_target_actions="greedy"`: the critics then value the greedy policy, which is the
     one evaluated; with samples, an action that stalls the greedy actor costs one step)."""
-    if config.maddpg_target_actions == "greedy":
+    if config.maddpg_target_actions in ("greedy", "critic_max"):
         return jax.nn.one_hot(jnp.argmax(logits, -1), logits.shape[-1], dtype=logits.dtype)
     return gumbel_softmax(key, logits, config.maddpg_gumbel_temperature)
 
@@ -280,8 +282,11 @@ def targets_of(nets: Nets, config: TrainConfig, st: MADDPGState, batch: replay.T
                                      next_scal.swapaxes(0, 1), nxt.position.swapaxes(0, 1),
                                      nxt.direction.swapaxes(0, 1))  # [A, B, n]
     next_actions = target_actions(key, next_logits, config)
+    # critic_max: the own next action is the target critic's best (its input ignores it)
+    best = config.maddpg_target_actions == "critic_max"
     next_q = critic_q(nets, st.target_critic_params, next_image, next_scal,
-                      next_actions.swapaxes(0, 1), nxt)
+                      next_actions.swapaxes(0, 1), nxt, all_values=best)
+    next_q = next_q.max(-1) if best else next_q
     y = critic_targets(batch.rewards.T, batch.terminated[None], next_q, discount[None])
     if config.maddpg_advantage_alpha == 0:
         return y

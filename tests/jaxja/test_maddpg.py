@@ -313,7 +313,8 @@ def test_exploration_settings_are_checked():
 
 
 def test_target_actions_setting_is_checked():
-    with pytest.raises(ValueError, match="maddpg_target_actions='argmax': allowed sample, greedy"):
+    with pytest.raises(ValueError, match="maddpg_target_actions=.argmax.: allowed sample, greedy, "
+                                         "critic_max"):
         TrainConfig(method="maddpg", maddpg_target_actions="argmax").validate()
 
 
@@ -623,3 +624,44 @@ def test_advantage_learning_settings_are_checked():
     with pytest.raises(ValueError, match="maddpg_advantage_alpha > 0 needs maddpg_critic="
                                          "'per_action'"):
         SEEING.replace(maddpg_advantage_alpha=0.5).validate()
+
+
+def test_critic_max_targets_bootstrap_from_the_own_best_next_action():
+    # y_i = r_i + gamma * max_k Q'_i(s', k; the others' target-actor argmax), the values
+    # computed here one own action at a time; greedy targets take the own actor's argmax
+    from types import SimpleNamespace
+
+    from jaxja.maddpg import targets_of
+    from jaxja.nets.agents import scalar_inputs
+
+    nets, actor, critic, (image, scal, actions, obs), _ = _actor_loss_setup(True)
+    rng = np.random.default_rng(9)
+    num_agents, batch_size = 3, image.shape[0]
+    stack = lambda p: jax.tree.map(  # noqa: E731
+        lambda x: jnp.stack([x, 1.1 * x + 0.05, 0.9 * x - 0.05]), p)
+    st = SimpleNamespace(target_actor_params=stack(actor), target_critic_params=stack(critic))
+    nxt = _obs(rng, batch_size, num_agents, size=5, k=0)
+    rewards = rng.normal(size=(batch_size, num_agents)).astype(np.float32)
+    batch = replay.make_transitions(obs, jnp.asarray(rng.integers(0, 7, (batch_size, num_agents))),
+                                    jnp.asarray(rewards), {"final_obs": nxt, "terminated":
+                                                           jnp.zeros((batch_size,), bool)})
+    discount, key = jnp.full((batch_size,), 0.9), jax.random.key(0)
+    cfg = PER_ACTION.replace(maddpg_target_actions="critic_max").validate()
+    y = np.asarray(targets_of(nets, cfg, st, batch, discount, key))
+    n_img, n_scal = batch.next_obs.image, scalar_inputs(batch.next_obs, SEEING.net)
+    greedy = jax.nn.one_hot(jnp.argmax(nets.agents.logits(
+        st.target_actor_params, n_img, n_scal.swapaxes(0, 1),
+        batch.next_obs.position.swapaxes(0, 1), batch.next_obs.direction.swapaxes(0, 1)),
+        -1), 7).swapaxes(0, 1)  # [B, A, n]
+    for i in range(num_agents):
+        params = jax.tree.map(lambda x, i=i: x[i], st.target_critic_params)
+        values = np.stack([np.asarray(nets.critic.apply(
+            params, n_img, n_scal, greedy.at[:, i].set(jax.nn.one_hot(k, 7)),
+            batch.next_obs.position, batch.next_obs.direction, i)) for k in range(7)], -1)
+        np.testing.assert_allclose(y[i], rewards[:, i] + 0.9 * values.max(-1), rtol=1e-5,
+                                   atol=1e-6)
+    y_greedy = np.asarray(targets_of(nets, PER_ACTION.replace(maddpg_target_actions="greedy"),
+                                     st, batch, discount, key))
+    assert (y_greedy <= y + 1e-6).all() and not np.allclose(y_greedy, y)
+    with pytest.raises(ValueError, match="maddpg_target_actions='critic_max' needs"):
+        SEEING.replace(maddpg_target_actions="critic_max").validate()
