@@ -154,18 +154,17 @@ class TrainConfig:
         if not 0 <= self.maddpg_advantage_alpha < 1:
             raise ValueError(f"maddpg_advantage_alpha={self.maddpg_advantage_alpha!r}: must be "
                              "in [0, 1) (0: off)")
-        if self.maddpg_target_actions == "critic_max" and self.maddpg_critic != "per_action":
-            raise ValueError("maddpg_target_actions='critic_max' needs maddpg_critic="
-                             "'per_action' (a value per own action to take the best of); got "
-                             f"maddpg_critic={self.maddpg_critic!r}")
-        if self.maddpg_advantage_alpha > 0 and self.maddpg_critic != "per_action":
-            raise ValueError("maddpg_advantage_alpha > 0 needs maddpg_critic='per_action' (a "
-                             "value per own action to take the best of); got "
-                             f"maddpg_critic={self.maddpg_critic!r}")
-        if self.maddpg_actor_objective == "expected" and self.maddpg_critic != "per_action":
-            raise ValueError("maddpg_actor_objective='expected' needs maddpg_critic="
-                             "'per_action' (a value per own action to average); got "
-                             f"maddpg_critic={self.maddpg_critic!r}")
+        # the options that read a value per own action
+        for setting_text, used, why in (
+                ("maddpg_target_actions='critic_max'", self.maddpg_target_actions == "critic_max",
+                 "to take the best of"),
+                ("maddpg_advantage_alpha > 0", self.maddpg_advantage_alpha > 0,
+                 "to take the best of"),
+                ("maddpg_actor_objective='expected'", self.maddpg_actor_objective == "expected",
+                 "to average")):
+            if used and self.maddpg_critic != "per_action":
+                raise ValueError(f"{setting_text} needs maddpg_critic='per_action' (a value per "
+                                 f"own action {why}); got maddpg_critic={self.maddpg_critic!r}")
         if self.method != "maddpg" and self.num_envs % self.num_minibatches:
             raise ValueError(
                 f"num_envs={self.num_envs} is not divisible into num_minibatches="
