@@ -53,9 +53,9 @@ def baselines(args) -> dict:
     import jax
 
     import jaxja_envs
-    from jaxja.cli import _env_args
+    from jaxja_envs.overrides import parse_overrides
 
-    env = jaxja_envs.make(args.env, **_env_args(args.env_arg))
+    env = jaxja_envs.make(args.env, **parse_overrides(args.env_arg))
     out = {"env": args.env, "env_args": args.env_arg, "episodes": args.episodes}
     jitted = jax.jit(image_blind_stats, static_argnums=(0, 3))
 
