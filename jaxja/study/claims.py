@@ -113,13 +113,16 @@ def _section(ctx: Context, claim: str, title: str, paper: str, lines: list[str],
 
 def meetup(ctx: Context) -> Section:
     names = ctx.available("meetup")
+    # the sampled policy's meetings too: MADDPG's greedy actors stall where agents block each
+    # other, and openai/maddpg (the paper's MADDPG) acts by sampling
     panels = (("eval_return", "greedy return"), ("eval_meetings", "meetings per episode"),
-              ("eval_length", "episode length"), ("eval_stoch_return", "stochastic return"))
+              ("eval_length", "episode length"), ("eval_stoch_return", "stochastic return"),
+              ("eval_stoch_meetings", "meetings (stochastic)"))
     fig = _curves(ctx, names, panels, "meetup.png", "Meetup", baseline=names[0])
     signs, pairs = _pairs(ctx, names, "eval_return")
     meet_signs, meet_pairs = _pairs(ctx, names, "eval_meetings")
     lines = _finals(ctx, names, ("eval_return", "eval_meetings", "eval_length",
-                                 "eval_stoch_return")) + [
+                                 "eval_stoch_return", "eval_stoch_meetings")) + [
         "", f"Random policy: {ctx.random(names[0]):.2f}.", "",
         "Greedy return (the paper's measure) averaged over the evaluation points up to the "
         "last step both runs of a pair reached (over training):", ""] + pairs + [

@@ -53,6 +53,22 @@ def test_the_numbers_come_from_the_runs(smoke):
     assert f"| ja | 256 | {stats.fmt(finals)} |" in (smoke / "REPORT.md").read_text()
 
 
+def test_the_meetup_table_gives_the_sampled_policys_meetings(smoke):
+    """Its last column is each run's stochastic meeting rate (MADDPG's greedy actors stall)."""
+    from jaxja.study.claims import _label
+
+    report = (smoke / "REPORT.md").read_text().splitlines()
+    header = report.index("| run | steps | eval_return | eval_meetings | eval_length | "
+                          "eval_stoch_return | eval_stoch_meetings |")
+    for name in ("meetup-ja", "meetup-maddpg"):
+        by_seed = {}
+        for r in csv_rows(run_dir(smoke, name) / "metrics.csv"):
+            by_seed.setdefault(r["seed"], []).append(float(r["eval_stoch_meetings"]))
+        finals = np.array([np.mean(v[-3:]) for v in by_seed.values()])
+        row = next(line for line in report[header + 2:] if line.startswith(f"| {_label(name)} |"))
+        assert row.endswith(f"| {stats.fmt(finals)} |"), row
+
+
 def csv_rows(path: pathlib.Path):
     import csv
 
