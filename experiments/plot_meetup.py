@@ -45,4 +45,7 @@ def main(out: str, runs: list[tuple[str, str]]) -> None:
 
 
 if __name__ == "__main__":
+    # `--help` (or no LABEL=RUN_DIR) prints the usage instead of writing a figure named after it
+    if len(sys.argv) < 3 or sys.argv[1].startswith("-") or not all("=" in a for a in sys.argv[2:]):
+        sys.exit(__doc__)
     main(sys.argv[1], [tuple(a.split("=", 1)) for a in sys.argv[2:]])
