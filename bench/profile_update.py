@@ -3,7 +3,7 @@
     python bench/profile_update.py                       # small and paper configs, ja
     python bench/profile_update.py --configs small --method attention
 
-Each part of `jaxja.ppo.ppo_update` is jitted on its own, on the inputs the update gives it,
+Each part of `jaxja.algos.ppo.ppo_update` is jitted on its own, on the inputs the update gives it,
 and timed as the best of --repeats calls after a warm-up:
 
 * rollout: `collect_trajectory` (rollout_len steps of the policy and the envs);
@@ -35,8 +35,8 @@ import optax
 from machine import machine  # bench/machine.py (scripts run from bench/)
 from train_throughput import CONFIGS, make_config, matmul_gflops
 
-from jaxja.agents_io import add_time, agent_major
-from jaxja.ppo import (
+from jaxja.agents.io import add_time, agent_major
+from jaxja.algos.ppo import (
     Batch,
     add_bonus,
     advantages,
@@ -80,7 +80,7 @@ class UpdateInputs(NamedTuple):
 
 def update_inputs(name: str, method: str) -> UpdateInputs:
     """The `name` config's learner, a fresh state, one rollout and its batch."""
-    from jaxja.learner import training_env
+    from jaxja.algos.learner import training_env
 
     cfg = make_config(name, method, quick=False)
     learner = make_ppo(cfg)

@@ -6,7 +6,7 @@
 Each arm runs in a fresh subprocess with the persistent compilation cache off (so K separate
 runs each compile, as they would in K fresh processes without a cache) and once with a shared
 cache (runs 2..K of the same shapes then load run 1's program: the settings are traced,
-`jaxja.hparams`). Wall time includes compiling and writing the run directories.
+`jaxja.algos.hparams`). Wall time includes compiling and writing the run directories.
 Writes bench/results/sweep_cost.json (see bench/README.md).
 """
 

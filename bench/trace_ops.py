@@ -42,7 +42,7 @@ SKIP = ("ThunkExecutor", "$", "Slinky", "PjitFunction", "CommonPjRt")
 
 def ppo_step(name: str, method: str):
     """(jitted loss_grads, its arguments)."""
-    from jaxja.ppo import loss_grads
+    from jaxja.algos.ppo import loss_grads
 
     inp = update_inputs(name, method)
     step = jax.jit(functools.partial(loss_grads, inp.learner.agents.model, inp.cfg))
@@ -51,8 +51,8 @@ def ppo_step(name: str, method: str):
 
 def maddpg_step(name: str, _method: str):
     """(jitted train_step on a filled buffer, its arguments)."""
-    from jaxja import maddpg
-    from jaxja.learner import training_env
+    from jaxja.algos import maddpg
+    from jaxja.algos.learner import training_env
 
     cfg = make_config(name, "maddpg", quick=False)
     learner = maddpg.make_maddpg(cfg)

@@ -4,7 +4,7 @@
     python bench/train_throughput.py --methods ja --configs small  # a subset
     python bench/train_throughput.py --quick                       # smoke run, tiny settings
 
-One update is what training repeats: for PPO (ippo, attention, ja) `jaxja.ppo.ppo_update`, a
+One update is what training repeats: for PPO (ippo, attention, ja) `jaxja.algos.ppo.ppo_update`, a
 rollout of rollout_len steps x num_envs auto-resetting envs, the joint-attention bonus, GAE and
 num_epochs x num_minibatches gradient steps; for maddpg a rollout plus its gradient steps.
 Each (config, method) runs in its own subprocess (the script re-invokes itself with --worker), so
@@ -58,8 +58,8 @@ import jax
 import jax.numpy as jnp
 from machine import machine  # bench/machine.py (scripts run from bench/)
 
+from jaxja.algos.env_split import ENV_AXIS, run_mesh, split_envs
 from jaxja.config import PRESETS, preset
-from jaxja.env_split import ENV_AXIS, run_mesh, split_envs
 
 DEFAULT_JSON = Path(__file__).resolve().parent / "results" / "train_throughput.json"
 METHODS = ("ippo", "attention", "ja", "maddpg")
@@ -169,10 +169,10 @@ def time_calls(step, state, repeats: int) -> tuple[Any, float, list[float]]:
 # ----- FLOPs -------------------------------------------------------------------------------------
 def ppo_pieces(cfg, axis=None):
     """(learner, update(state) -> (state, metrics), rollout(state), grad(params, batch)): the
-    module-level functions of jaxja/ppo.py wired as make_ppo wires them (`axis`: the update
-    of one device's envs, `jaxja.env_split`)."""
-    from jaxja.learner import training_env
-    from jaxja.ppo import collect_trajectory, loss_grads, make_ppo, ppo_optimizer, ppo_update
+    module-level functions of jaxja/algos/ppo.py wired as make_ppo wires them (`axis`: the update
+    of one device's envs, `jaxja.algos.env_split`)."""
+    from jaxja.algos.learner import training_env
+    from jaxja.algos.ppo import collect_trajectory, loss_grads, make_ppo, ppo_optimizer, ppo_update
 
     learner = make_ppo(cfg)
     env, agents, cfg = training_env(learner.env), learner.agents, learner.config
@@ -184,8 +184,8 @@ def ppo_pieces(cfg, axis=None):
 
 def ppo_flops(cfg) -> dict:
     """FLOPs of one PPO update as described in the module docstring."""
-    from jaxja.agents_io import add_time, agent_major
-    from jaxja.ppo import Batch
+    from jaxja.agents.io import add_time, agent_major
+    from jaxja.algos.ppo import Batch
 
     key = jax.random.PRNGKey(0)
     N, T, E, M = cfg.num_envs, cfg.rollout_len, cfg.num_epochs, cfg.num_minibatches
@@ -222,7 +222,7 @@ def maddpg_chunk_config(cfg, updates: int):
 
 
 def maddpg_flops(cfg) -> dict:
-    from jaxja.maddpg import gradient_steps_per_update, make_maddpg
+    from jaxja.algos.maddpg import gradient_steps_per_update, make_maddpg
 
     key = jax.random.PRNGKey(0)
     N, T = cfg.num_envs, cfg.rollout_len
@@ -269,7 +269,7 @@ def finish(rec: dict, update_s: float, env_steps: int, num_agents: int, ceiling:
 
 def work_ppo(name: str, method: str, quick: bool, repeats: int, env_devices: int = 1) -> dict:
     """One seed's update; with `env_devices` > 1 its envs split over that many (host) devices
-    (`jaxja.env_split`, as `jaxja train --env-devices`)."""
+    (`jaxja.algos.env_split`, as `jaxja train --env-devices`)."""
     cfg = make_config(name, method, quick).replace(env_devices=env_devices)
     split = env_devices > 1
     learner, update, _, _ = ppo_pieces(cfg, ENV_AXIS if split else None)
@@ -295,7 +295,7 @@ def work_ppo(name: str, method: str, quick: bool, repeats: int, env_devices: int
 
 
 def work_maddpg(name: str, quick: bool, repeats: int) -> dict:
-    from jaxja.maddpg import make_maddpg
+    from jaxja.algos.maddpg import make_maddpg
 
     U = MADDPG_UPDATES_PER_CHUNK
     cfg = make_config(name, "maddpg", quick)
@@ -355,9 +355,9 @@ def work_seeds(name: str, method: str, quick: bool, repeats: int, seeds: int) ->
     # the same seeds split over host devices, one per seed (what `jaxja train` does on CPU)
     split = jax.local_device_count() == seeds
     if split:
-        from jaxja.devices import seed_sharding
+        from jaxja.run.devices import seed_sharding
 
-        sh = seed_sharding(seeds)  # as jaxja.runner: every leaf split on its seed axis
+        sh = seed_sharding(seeds)  # as jaxja.run.runner: every leaf split on its seed axis
         stateD = block(jax.device_put(stateS, sh))
         cD, _, sD = compile_timed(jax.vmap(update), stateD, in_shardings=sh, out_shardings=sh)
         stateD = block(cD(stateD))
@@ -442,11 +442,11 @@ def row(r: dict) -> str:
 
 
 def maddpg_available() -> str | None:
-    """None when jaxja.maddpg imports, else why not."""
+    """None when jaxja.algos.maddpg imports, else why not."""
     try:
-        import jaxja.maddpg  # noqa: F401
+        import jaxja.algos.maddpg  # noqa: F401
     except Exception as exc:  # noqa: BLE001  (any failure means: skip it)
-        return f"jaxja.maddpg does not import ({type(exc).__name__}: {exc})"
+        return f"jaxja.algos.maddpg does not import ({type(exc).__name__}: {exc})"
     return None
 
 
@@ -509,7 +509,8 @@ def print_comparison(pairs: list[tuple[dict, dict]], rev: str) -> None:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS,
-                   help="default: all (maddpg skipped with a note if jaxja.maddpg is missing)")
+                   help="default: all (maddpg skipped with a note if jaxja.algos.maddpg is "
+                        "missing)")
     p.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=list(CONFIGS),
                    help="default: paper small")
     p.add_argument("--quick", action="store_true",
@@ -528,14 +529,14 @@ def main(argv: list[str] | None = None) -> int:
                         "speed-ups")
     p.add_argument("--env-devices", type=int, default=2, metavar="K",
                    help="also time each PPO job with one seed's envs split over K host "
-                        "devices (jaxja.env_split; default 2; 1 skips it)")
+                        "devices (jaxja.algos.env_split; default 2; 1 skips it)")
     p.add_argument("--worker", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
 
     if args.worker:
         spec = json.loads(args.worker)
         if spec["kind"] in ("seeds", "env_split"):  # before JAX starts: a host device per
-            from jaxja.devices import use_host_devices  # seed, or per share of the envs
+            from jaxja.run.devices import use_host_devices  # seed, or per share of the envs
 
             use_host_devices(spec.get("seeds", 1), env_devices=spec.get("env_devices", 1))
         records = worker(spec)

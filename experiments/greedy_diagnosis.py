@@ -18,9 +18,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxja.agents_io import add_time, agent_major
+from jaxja.agents.io import add_time, agent_major
+from jaxja.algos.ppo import make_ppo
 from jaxja.config import preset
-from jaxja.ppo import make_ppo
 from jaxja_envs import constants as C
 
 
@@ -99,7 +99,7 @@ def main() -> None:
     p.add_argument("--run", default=None, help="diagnose a trained run directory instead")
     args = p.parse_args()
     if args.run:
-        from jaxja.evaluate_run import load_run, seed_params
+        from jaxja.run.finished import load_run, seed_params
 
         run, state = load_run(args.run)
         out = {"run": args.run, "env": run.config.env}

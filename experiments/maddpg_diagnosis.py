@@ -19,11 +19,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxja.agents_io import agent_major
-from jaxja.evaluate_run import load_run, seed_params
-from jaxja.maddpg import critic_net
-from jaxja.nets.agents import scalar_inputs
-from jaxja.nets.feedforward import CentralCritic
+from jaxja.agents.feedforward import CentralCritic
+from jaxja.agents.io import agent_major
+from jaxja.agents.networks import scalar_inputs
+from jaxja.algos.maddpg import critic_net
+from jaxja.run.finished import load_run, seed_params
 
 ARROWS = ">v<^"
 

@@ -1,22 +1,32 @@
 """jaxja: joint attention for multi-agent coordination and social learning, in JAX.
 
-The learner side: recurrent visual-attention agents (`jaxja.nets`), the joint-attention bonus
-(`jaxja.bonus`), independent recurrent PPO (`jaxja.ppo`), the MADDPG baseline
-(`jaxja.maddpg`), and the runner and CLI that drive them (`jaxja.runner`, `jaxja.cli`).
+The layers, each importing only those below it (a test reads the imports):
+
+* `jaxja.config`: the settings (`TrainConfig`, `NetConfig`, presets);
+* `jaxja.agents`: the recurrent visual-attention and conv-LSTM networks, the vmapped agents and
+  the joint-attention bonus;
+* `jaxja.algos`: the learners (recurrent PPO, MADDPG), GAE, the replay, evaluation;
+* `jaxja.run`: the training run (checkpoints, resume, signals, devices, processes), sweeps and
+  reading a finished run;
+* `jaxja.study`: `jaxja reproduce`; `jaxja.cli`: the `jaxja` command.
+
 The environments live in the stand-alone package `jaxja_envs`.
 """
 
-from jaxja.config import PRESETS, TrainConfig, preset
-from jaxja.nets import NetConfig
+from typing import Any
+
+from jaxja.config import PRESETS, NetConfig, TrainConfig, preset
 
 __all__ = ["PRESETS", "NetConfig", "TrainConfig", "make_train", "preset"]
 __version__ = "0.1.0"
 
 
-def make_train(config: TrainConfig):
+def make_train(config: TrainConfig) -> Any:
     """`train(key) -> (final state, metrics stacked over evaluation points)`: a whole run as
     one pure, compiled-as-one-program function; `jax.jit(jax.vmap(train))(keys)` runs seeds.
+    The experts of `config.experts` (a finished run) are loaded here.
     """
-    from jaxja.train import make_train as _make_train
+    from jaxja.algos.train import make_train as _make_train
+    from jaxja.run.experts import load_experts
 
-    return _make_train(config)
+    return _make_train(config, load_experts(config, config.make_env().num_agents))

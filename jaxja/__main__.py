@@ -2,6 +2,6 @@
 
 import sys
 
-from jaxja.cli import main
+from jaxja.cli.commands import main
 
 sys.exit(main())

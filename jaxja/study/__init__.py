@@ -14,7 +14,7 @@ import time
 
 from tqdm.auto import tqdm
 
-from jaxja.interrupts import RunInterrupted
+from jaxja.run.interrupts import RunInterrupted
 from jaxja.study.claims import ANALYSES, COST_EVAL, Context, Section
 from jaxja.study.execute import check_same_run, run_dir, steps_left, train_runs
 from jaxja.study.matrix import BUDGETS, CLAIMS, RunSpec, claim_runs, parse_claims, run_specs

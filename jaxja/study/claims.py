@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from jaxja.plots import plot_runs, read_metrics
+from jaxja.run.plots import plot_runs, read_metrics
 from jaxja.study import measures, stats
 from jaxja.study.execute import chunks_done, run_dir
 from jaxja.study.matrix import BASE_ENVS, Budget, RunSpec, claim_runs

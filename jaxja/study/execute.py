@@ -7,8 +7,8 @@ import dataclasses
 import pathlib
 from collections.abc import Callable, Iterable
 
-from jaxja import rundir
-from jaxja.checkpoints import Checkpoints
+from jaxja.run import rundir
+from jaxja.run.checkpoints import Checkpoints
 from jaxja.study.matrix import RunSpec
 
 
@@ -46,7 +46,7 @@ def steps_left(spec: RunSpec, out: pathlib.Path) -> int:
 def train_runs(specs: Iterable[RunSpec], out: pathlib.Path, progress: bool = True,
                on_steps: Callable[[int], None] = lambda n: None) -> list[str]:
     """Train every spec not finished yet, in order; returns the names trained now."""
-    from jaxja.runner import Run
+    from jaxja.run.runner import Run
 
     trained = []
     for spec in specs:

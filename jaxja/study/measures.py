@@ -14,8 +14,8 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxja_envs
-from jaxja import bonus
-from jaxja.agents_io import agent_major
+from jaxja.agents import bonus
+from jaxja.agents.io import agent_major
 from jaxja.config import TrainConfig
 from jaxja_envs.rollout import rollout
 
@@ -40,8 +40,8 @@ def variants(base_env: str) -> tuple[str, ...]:
 def generalisation(run_path: pathlib.Path, variant: str, episodes: int) -> dict[str, Any]:
     """Greedy evaluation of every seed of a run on `variant`, with the run's own env settings
     (grid size, reward) on top of the variant's."""
-    from jaxja.evaluate_run import evaluate_run
-    from jaxja.rundir import read_config
+    from jaxja.run.finished import evaluate_run
+    from jaxja.run.rundir import read_config
 
     config, _, _ = read_config(run_path)
     try:
@@ -53,7 +53,7 @@ def generalisation(run_path: pathlib.Path, variant: str, episodes: int) -> dict[
 
 def random_return(config: TrainConfig, episodes: int = 64) -> float:
     """Mean greedy-evaluation-style return of uniformly random actions on the run's env."""
-    from jaxja.evaluation import random_policy_return
+    from jaxja.algos.evaluation import random_policy_return
 
     env = config.make_env()
     return float(jax.jit(lambda k: random_policy_return(env, k, episodes))(
@@ -63,7 +63,7 @@ def random_return(config: TrainConfig, episodes: int = 64) -> float:
 def mutual_attention(run_path: pathlib.Path, episodes: int) -> dict[str, list[float]]:
     """Per seed, over greedy episodes: the fraction of steps where every agent's most
     attended cell is the same cell, and the mean pairwise JSD of the agents' maps."""
-    from jaxja.evaluate_run import load_run
+    from jaxja.run.finished import load_run
 
     run, state = load_run(run_path)
     env, agents = run.learner.env, run.learner.agents
@@ -94,8 +94,9 @@ def update_costs(configs: dict[str, TrainConfig], repeats: int) -> dict[str, dic
     """FLOPs (XLA's estimate) and median wall time of one training update of one seed, for
     each config; the updates are timed in turn (one of each per round), so that a change of
     the machine's load hits every config alike."""
-    from jaxja.learner import make_learner, training_env
-    from jaxja.ppo import ppo_optimizer, ppo_update
+    from jaxja.algos.learner import training_env
+    from jaxja.algos.methods import make_learner
+    from jaxja.algos.ppo import ppo_optimizer, ppo_update
 
     programs, states, flops, agents = {}, {}, {}, {}
     times: dict[str, list[float]] = {name: [] for name in configs}

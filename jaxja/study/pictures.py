@@ -13,8 +13,8 @@ from jaxja.study.execute import run_dir
 def attention_pictures(out: pathlib.Path, names: tuple[str, ...],
                        figure: Callable[[str], pathlib.Path]) -> list[str]:
     """figures/attention-<method>.png for each run; their paths relative to `out`."""
-    from jaxja.attention_viz import write_attention
-    from jaxja.evaluate_run import load_run, seed_params
+    from jaxja.run.attention_viz import write_attention
+    from jaxja.run.finished import load_run, seed_params
 
     paths = []
     for name in names:

@@ -75,7 +75,7 @@ def _machine(seconds: float, budget: Budget) -> str:
 
 
 def _run_summary(out: pathlib.Path, spec: RunSpec) -> dict[str, Any]:
-    from jaxja.plots import read_metrics
+    from jaxja.run.plots import read_metrics
     from jaxja.study.execute import run_dir
 
     metrics = run_dir(out, spec.name) / "metrics.csv"

@@ -64,6 +64,6 @@ def render(render_mode: str | None, env: Any, state: Any, tile: int) -> np.ndarr
         return None
     if state is None:
         raise RuntimeError("call reset() before render()")
-    from jaxja_envs.render import render_state
+    from jaxja_envs.render.tiles import render_state
 
     return render_state(env, state, tile)

@@ -17,8 +17,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-import jaxja_envs
-from jaxja_envs import spaces
+from jaxja_envs import registry, spaces
 from jaxja_envs.adapters import _host
 
 # gymnasium ids registered at `import jaxja_envs` when gymnasium is installed:
@@ -56,7 +55,7 @@ class GymnasiumEnv(gymnasium.Env):
     def __init__(self, name: str = "Empty", render_mode: str | None = None, tile: int = 32,
                  env: Any = None, **overrides: Any):
         name_given = env is None
-        env = jaxja_envs.make(name, **overrides) if env is None else env
+        env = registry.make(name, **overrides) if env is None else env
         if env.num_agents != 1:
             raise ValueError(
                 f"gymnasium_env({name!r}) has num_agents={env.num_agents}: Gymnasium's API is "

@@ -28,8 +28,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-import jaxja_envs
-from jaxja_envs import spaces
+from jaxja_envs import registry, spaces
 from jaxja_envs.engine import MultiGridEnv
 from jaxja_envs.types import Observation
 from jaxja_envs.wrappers import reset_where_done
@@ -89,7 +88,7 @@ class JaxMARLEnv(_Base):
 
     @classmethod
     def from_name(cls, name: str, obs: str = "flat", **overrides: Any) -> JaxMARLEnv:
-        return cls(jaxja_envs.make(name, **overrides), obs=obs)
+        return cls(registry.make(name, **overrides), obs=obs)
 
     # ----- spaces and metadata ---------------------------------------------------------------
     def observation_space(self, agent: str) -> Any:

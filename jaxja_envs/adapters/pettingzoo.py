@@ -21,7 +21,7 @@ import gymnasium
 import numpy as np
 import pettingzoo
 
-import jaxja_envs
+from jaxja_envs import registry
 from jaxja_envs.adapters import _host
 from jaxja_envs.adapters.gymnasium import to_gymnasium
 
@@ -51,7 +51,7 @@ class PettingZooEnv(pettingzoo.ParallelEnv):
 
     @classmethod
     def from_name(cls, name: str, render_mode: str | None = None, **overrides: Any):
-        return cls(jaxja_envs.make(name, **overrides), render_mode=render_mode, name=name)
+        return cls(registry.make(name, **overrides), render_mode=render_mode, name=name)
 
     # ----- spaces: the same object every call (PettingZoo seeds them) -------------------------
     def observation_space(self, agent: str) -> gymnasium.spaces.Dict:

@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxja.nets import AttentionActorCritic, ConvLSTMActorCritic, NetConfig, mean_attention
+from jaxja.agents import AttentionActorCritic, ConvLSTMActorCritic, NetConfig, mean_attention
 
 CFG = NetConfig(
     conv_filters=8, num_heads=2, head_dim=4, scalar_fc=3, lstm_size=8, fc_sizes=(8,), num_actions=5
@@ -288,8 +288,8 @@ def test_defaults_are_the_papers() -> None:
 
 def test_keys_and_values_are_dense_layers_over_features_and_basis() -> None:
     # one matmul for both, each equal to nn.Dense on concat(features, basis) with its params
-    from jaxja.nets.agents import _CellDense, _keys_values
-    from jaxja.nets.spatial_basis import spatial_basis
+    from jaxja.agents.networks import _CellDense, _keys_values
+    from jaxja.agents.spatial_basis import spatial_basis
 
     rng = np.random.default_rng(0)
     feats = jnp.asarray(rng.normal(size=(2, 3, 4, 5, 6)), jnp.float32)

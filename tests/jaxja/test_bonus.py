@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxja.bonus import (
+from jaxja.agents.bonus import (
     beta_schedule,
     clipped_maps,
     ja_bonus,

@@ -6,7 +6,7 @@ import json
 import imageio.v3 as iio
 import pytest
 
-from jaxja.cli import main
+from jaxja.cli.commands import main
 
 # Its module-scoped fixture is costly: keep the module on one xdist worker (--dist loadgroup).
 pytestmark = pytest.mark.xdist_group("test_cli")
@@ -126,7 +126,7 @@ def test_bad_sweeps_fail_before_compiling(tmp_path, capsys, argv, message):
 
 
 def test_train_and_sweep_take_the_same_flags():
-    from jaxja.cli import _parser
+    from jaxja.cli.commands import _parser
 
     subs = _parser()._subparsers._group_actions[0].choices
     train = {a.dest for a in subs["train"]._actions}
@@ -138,9 +138,9 @@ def test_train_and_sweep_take_the_same_flags():
 def test_every_config_field_has_a_flag_whose_help_names_its_default():
     import dataclasses
 
-    from jaxja.cli import _NOT_FLAGS, _parser
+    from jaxja.cli.commands import _NOT_FLAGS, _parser
     from jaxja.config import TrainConfig
-    from jaxja.nets.config import NetConfig
+    from jaxja.config.net import NetConfig
 
     train = _parser()._subparsers._group_actions[0].choices["train"]
     actions = {a.dest: a for a in train._actions}
@@ -158,7 +158,7 @@ def test_every_config_field_has_a_flag_whose_help_names_its_default():
 
 
 def test_net_and_train_flags_reach_the_config():
-    from jaxja.cli import _parser, _train_config
+    from jaxja.cli.commands import _parser, _train_config
 
     args = _parser().parse_args(["train", "--out", "x", "--preset", "tiny", "--conv-filters",
                                  "6", "--fc-sizes", "5,7", "--clip-threshold", "0.3",

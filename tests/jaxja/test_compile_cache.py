@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-ENABLE = "from jaxja import compile_cache; print(compile_cache.enable())"
+ENABLE = "from jaxja.run import compile_cache; print(compile_cache.enable())"
 
 
 def enabled(tmp_path, **env_vars) -> str:

@@ -2,7 +2,7 @@ import jax
 import numpy as np
 import pytest
 
-from jaxja.nets.conv import Conv3x3, conv3x3_same, patches3x3
+from jaxja.agents.conv import Conv3x3, conv3x3_same, patches3x3
 
 # one compiled program per shape instead of op-by-op dispatch: keeps the tests fast
 _conv = jax.jit(conv3x3_same, static_argnames="impl")

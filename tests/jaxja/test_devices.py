@@ -14,15 +14,15 @@ import numpy as np
 import pytest
 
 from jaxja.config import preset
-from jaxja.devices import seed_devices
-from jaxja.plots import read_metrics
-from jaxja.runner import Run
+from jaxja.run.devices import seed_devices
+from jaxja.run.plots import read_metrics
+from jaxja.run.runner import Run
 
 # Runs in a subprocess: the host device count must be set before JAX starts.
 FOUR_DEVICES = textwrap.dedent("""
     import sys, jax, numpy as np
     from jaxja.config import preset
-    from jaxja.runner import Run
+    from jaxja.run.runner import Run
     assert jax.local_device_count() == 4, jax.devices()
     cfg = preset("tiny", env="Meetup", method="ja")
     states = {}
@@ -62,7 +62,7 @@ def test_four_devices_train_the_same_as_one(tmp_path):
 
 def test_device_counts_that_do_not_fit_are_named_before_anything_is_written(tmp_path):
     # the worker may hold host devices already: an in-process `jaxja train --seeds 2` that
-    # started JAX there made them (jaxja.devices.use_host_devices)
+    # started JAX there made them (jaxja.run.devices.use_host_devices)
     import jax
 
     have = jax.local_device_count()
@@ -86,7 +86,7 @@ def test_default_uses_the_devices_the_seeds_divide_over(monkeypatch):
 @pytest.mark.parametrize("seeds, expected", [(1, 1), (2, 2), (5, 5), (7, 7), (9, 3), (10, 5),
                                              (16, 8), (27, 3)])
 def test_host_devices_for_is_the_largest_divisor_up_to_eight(seeds, expected):
-    from jaxja.devices import host_devices_for
+    from jaxja.run.devices import host_devices_for
 
     assert host_devices_for(seeds) == expected
     assert host_devices_for(seeds, devices=3) == 3  # --devices asks for its own
@@ -94,7 +94,7 @@ def test_host_devices_for_is_the_largest_divisor_up_to_eight(seeds, expected):
 
 HOST_SPLIT = textwrap.dedent("""
     import sys, jax
-    from jaxja.devices import use_host_devices
+    from jaxja.run.devices import use_host_devices
     print("set", use_host_devices(int(sys.argv[1])))
     print("devices", jax.local_device_count())
     print("again", use_host_devices(2))  # JAX has started: nothing changes

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from jaxja.config import preset
-from jaxja.distributed import check_settings, settings_from_env
-from jaxja.plots import read_metrics
-from jaxja.runner import Run
+from jaxja.run.distributed import check_settings, settings_from_env
+from jaxja.run.plots import read_metrics
+from jaxja.run.runner import Run
 
 FLAGS = ["--env", "Meetup", "--method", "ja", "--preset", "tiny", "--seeds", "2",
          "--no-progress", "--no-attention"]

@@ -1,5 +1,5 @@
-"""One seed's envs split over devices (jaxja/env_split.py): the data-parallel update is Adam on
-the mean of the devices' gradients, counts every device's env steps, keeps one key and one
+"""One seed's envs split over devices (jaxja/algos/env_split.py): the data-parallel update is
+Adam on the mean of the devices' gradients, counts every device's env steps, keeps one key and one
 set of parameters; on 2 host devices it computes what its emulation under `vmap` computes,
 and a split run resumes bitwise and can be evaluated in a process of one device. Bad layouts
 fail before anything compiles.
@@ -21,10 +21,9 @@ import numpy as np
 import pytest
 from jax.sharding import PartitionSpec as P
 
-from jaxja.config import preset
-from jaxja.env_split import ENV_AXIS, ppo_state_specs
-from jaxja.learner import training_env
-from jaxja.ppo import (
+from jaxja.algos.env_split import ENV_AXIS, ppo_state_specs
+from jaxja.algos.learner import training_env
+from jaxja.algos.ppo import (
     Batch,
     collect_trajectory,
     loss_grads,
@@ -33,6 +32,7 @@ from jaxja.ppo import (
     ppo_update,
     run_epochs,
 )
+from jaxja.config import preset
 
 pytestmark = pytest.mark.xdist_group("test_env_split")
 K = 2
@@ -154,7 +154,7 @@ def test_bad_env_device_layouts_are_named_before_anything_compiles():
 
 
 def test_resume_reads_the_runs_own_env_devices(tmp_path):
-    from jaxja.cli import _parser, _run_layout
+    from jaxja.cli.commands import _parser, _run_layout
 
     out = tmp_path / "run"
     out.mkdir()
@@ -168,7 +168,7 @@ def test_resume_reads_the_runs_own_env_devices(tmp_path):
 
 
 def test_a_resumed_sweep_reads_its_own_env_devices(tmp_path):
-    from jaxja.cli import _parser, _sweep_layout
+    from jaxja.cli.commands import _parser, _sweep_layout
 
     (tmp_path / "sweep.json").write_text(json.dumps({"num_seeds": 2, "seed": 0, "grid": {},
                                                      "config": {"env_devices": 2}}))
@@ -183,9 +183,9 @@ TWO_DEVICES = textwrap.dedent("""
     sys.path.insert(0, sys.argv[2])
     from test_env_split import emulate, _local_update
     from jaxja.config import preset
-    from jaxja.env_split import ENV_AXIS, run_mesh, split_envs
-    from jaxja.ppo import make_ppo
-    from jaxja.runner import Run
+    from jaxja.algos.env_split import ENV_AXIS, run_mesh, split_envs
+    from jaxja.algos.ppo import make_ppo
+    from jaxja.run.runner import Run
     assert jax.local_device_count() == 2, jax.devices()
     cfg = preset("tiny", env="Meetup", method="ja", beta_warmup_steps=0, env_devices=2)
     learner = make_ppo(cfg)

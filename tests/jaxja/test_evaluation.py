@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import jaxja_envs
-from jaxja.evaluation import epsilon_greedy, make_evaluate
+from jaxja.algos.evaluation import epsilon_greedy, make_evaluate
 
 FORWARD = 2  # MiniGrid's action codes: left 0, right 1, forward 2
 
@@ -61,7 +61,7 @@ def test_epsilon_greedy_pass_escapes_a_stall_the_greedy_pass_cannot():
 
 @pytest.mark.parametrize("epsilon", [-0.1, 1.5])
 def test_evaluate_run_refuses_an_epsilon_outside_0_1(epsilon):
-    from jaxja.evaluate_run import evaluate_run
+    from jaxja.run.finished import evaluate_run
 
     with pytest.raises(ValueError, match=r"epsilon=.*: must be in \[0, 1\]"):
         evaluate_run("/nonexistent-run", epsilon=epsilon)

@@ -8,10 +8,10 @@ import jax
 import numpy as np
 import pytest
 
+from jaxja.algos.experts import keep_frozen
 from jaxja.config import preset
-from jaxja.evaluate_run import load_run
-from jaxja.experts import keep_frozen
-from jaxja.runner import Run
+from jaxja.run.finished import load_run
+from jaxja.run.runner import Run
 
 # Its module-scoped fixture is costly: keep the module on one xdist worker (--dist loadgroup).
 pytestmark = pytest.mark.xdist_group("test_experts")
@@ -76,8 +76,7 @@ def test_a_one_agent_expert_fills_any_position(tmp_path):
 
 def test_resume_keeps_the_experts(expert_runs):
     root, (_, _, final) = expert_runs
-    again = Run(None, root / "novices", resume=True, progress=False, read_only=True)
-    state, _ = again.initial_state(truncate=False)
+    _, state = load_run(root / "novices")
     chex.assert_trees_all_equal(jax.device_get(state.params), final)
 
 

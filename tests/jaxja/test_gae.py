@@ -3,7 +3,7 @@
 import jax.numpy as jnp
 import numpy as np
 
-from jaxja.gae import gae
+from jaxja.algos.gae import gae
 
 
 def gae_numpy(rewards, values, next_values, terminated, done, gamma, lam):

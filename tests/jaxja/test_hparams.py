@@ -7,10 +7,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxja import bonus
+from jaxja.agents import bonus
+from jaxja.algos.hparams import PPO_SETTINGS, bonus_beta_max, hparams, with_hparams
+from jaxja.algos.ppo import make_ppo
 from jaxja.config import preset
-from jaxja.hparams import PPO_SETTINGS, bonus_beta_max, hparams, with_hparams
-from jaxja.ppo import make_ppo
 
 
 def test_hparams_hold_every_traced_setting_and_no_bonus_for_attention():

@@ -1,4 +1,4 @@
-"""The LAPACK-free orthogonal initialiser (jaxja/nets/init.py): jax's draws, orthonormal, and no
+"""The LAPACK-free orthogonal initialiser (jaxja/agents/init.py): jax's draws, orthonormal, and no
 LAPACK call left in the learners' compiled init (regression: a batched QR there hung the suite
 on 2 cores, every thread idle)."""
 
@@ -9,9 +9,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from jaxja.agents.init import orthogonal
+from jaxja.algos.methods import make_learner
 from jaxja.config import TrainConfig
-from jaxja.learner import make_learner
-from jaxja.nets.init import orthogonal
 
 SHAPES = [(5, 3), (3, 5), (64, 64), (3, 3, 21, 16), (32, 128), (189, 16), (1, 8)]
 

@@ -1,4 +1,4 @@
-"""The network input options (jaxja/nets/inputs.py) against NumPy references."""
+"""The network input options (jaxja/agents/inputs.py) against NumPy references."""
 
 import dataclasses
 
@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import jaxja_envs
-from jaxja.nets import AttentionActorCritic, ConvLSTMActorCritic, NetConfig
-from jaxja.nets.agents import scalar_inputs
-from jaxja.nets.inputs import encode_image, image_channels
+from jaxja.agents import AttentionActorCritic, ConvLSTMActorCritic, NetConfig
+from jaxja.agents.inputs import encode_image, image_channels
+from jaxja.agents.networks import scalar_inputs
 
 TINY = NetConfig(conv_filters=4, num_heads=1, head_dim=4, basis_depth=4, scalar_fc=2,
                  lstm_size=8, fc_sizes=(8,))
@@ -102,7 +102,7 @@ def test_small_preset_on_meetup_and_elsewhere_paper_unchanged():
 
 
 def test_cli_net_flag_is_checked_before_compiling(tmp_path, capsys):
-    from jaxja.cli import main
+    from jaxja.cli.commands import main
 
     rc = main(["train", "--out", str(tmp_path / "r"), "--image-encoding", "bits"])
     assert rc == 2 and "image_encoding" in capsys.readouterr().err
@@ -117,7 +117,7 @@ def test_maddpg_takes_every_input_option():
 
 
 def test_feedforward_torso_reads_onehot():
-    from jaxja.nets.feedforward import Actor
+    from jaxja.agents.feedforward import Actor
 
     _, obs = _obs()
     cfg = dataclasses.replace(TINY, image_encoding="onehot")
@@ -129,8 +129,8 @@ def test_feedforward_torso_reads_onehot():
 def test_feedforward_actor_reads_the_agent_channels():
     # the actor's conv on the shared image plus the agent's own channels equals the conv of
     # encode_image's concatenation, with the same parameters
-    from jaxja.nets.conv import conv3x3_same
-    from jaxja.nets.feedforward import Actor
+    from jaxja.agents.conv import conv3x3_same
+    from jaxja.agents.feedforward import Actor
 
     _, obs = _obs(4)
     scal = scalar_inputs(obs, ALL)  # [A, F]
@@ -149,9 +149,9 @@ def test_feedforward_actor_reads_the_agent_channels():
 def test_central_critic_reads_every_agents_channels():
     # the critic's conv equals the conv of the shared channels concatenated with every
     # agent's own channels (agent-major), with the same parameters: it sees all observations
-    from jaxja.nets.conv import conv3x3_same
-    from jaxja.nets.feedforward import CentralCritic
-    from jaxja.nets.inputs import agent_channels, shared_channels
+    from jaxja.agents.conv import conv3x3_same
+    from jaxja.agents.feedforward import CentralCritic
+    from jaxja.agents.inputs import agent_channels, shared_channels
 
     _, obs = _obs(5)
     A = obs.position.shape[0]

@@ -5,9 +5,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxja.algos.learner import summarize_chunk, training_env
+from jaxja.algos.ppo import Batch, Rollout, advantages, collect_trajectory, make_ppo, select_envs
 from jaxja.config import preset
-from jaxja.learner import summarize_chunk, training_env
-from jaxja.ppo import Batch, Rollout, advantages, collect_trajectory, make_ppo, select_envs
 
 
 def test_summarize_chunk_against_numpy():

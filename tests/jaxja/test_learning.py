@@ -5,10 +5,10 @@ import jax
 import numpy as np
 import pytest
 
+from jaxja.algos.evaluation import random_policy_return
+from jaxja.algos.hparams import hparams
+from jaxja.algos.ppo import make_ppo
 from jaxja.config import preset
-from jaxja.evaluation import random_policy_return
-from jaxja.hparams import hparams
-from jaxja.ppo import make_ppo
 from tests.full_opt import compiled
 
 # One worker runs the three in turn: attention and ja are then one compiled program (their

@@ -14,9 +14,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from jaxja.algos.evaluation import make_evaluate
+from jaxja.algos.ppo import make_ppo
 from jaxja.config import SMALL_NET, preset
-from jaxja.evaluation import make_evaluate
-from jaxja.ppo import make_ppo
 from jaxja_envs import constants as C
 from tests.full_opt import compiled
 

@@ -13,8 +13,8 @@ import pytest
 pytest.importorskip("tensorboardX")
 from tensorboardX.proto import event_pb2  # noqa: E402
 
-from jaxja.cli import main  # noqa: E402
-from jaxja.logging_tb import TensorBoardWriter  # noqa: E402
+from jaxja.cli.commands import main  # noqa: E402
+from jaxja.run.logging_tb import TensorBoardWriter  # noqa: E402
 
 
 def read_events(logdir: pathlib.Path) -> list:

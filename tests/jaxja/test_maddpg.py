@@ -9,9 +9,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxja import replay
-from jaxja.config import TrainConfig
-from jaxja.maddpg import (
+from jaxja.algos import replay
+from jaxja.algos.maddpg import (
     critic_targets,
     explore,
     gradient_steps_per_update,
@@ -20,7 +19,8 @@ from jaxja.maddpg import (
     polyak,
     target_actions,
 )
-from jaxja.nets.config import NetConfig
+from jaxja.config import TrainConfig
+from jaxja.config.net import NetConfig
 from jaxja_envs import Observation
 from tests.full_opt import compiled
 
@@ -367,7 +367,7 @@ def _rows(path):
 
 @pytest.fixture(scope="module")
 def tiny_runs(tmp_path_factory):
-    from jaxja.runner import Run
+    from jaxja.run.runner import Run
 
     full, part = tmp_path_factory.mktemp("full"), tmp_path_factory.mktemp("part")
     # two seeds, vmapped in one program as the runner does
@@ -438,10 +438,10 @@ def test_learns_to_collect_berries():
 def _actor_loss_setup(per_action):
     """A fresh actor and critic (agent 1 of 3) on a random batch: (nets, actor params, critic
     params, the loss's arguments after the key, the actor's logits in float64)."""
-    from jaxja.maddpg import Nets
-    from jaxja.nets.agents import scalar_inputs
-    from jaxja.nets.feedforward import CentralCritic
-    from jaxja.policy import FeedForwardAgents
+    from jaxja.agents.feedforward import CentralCritic
+    from jaxja.agents.networks import scalar_inputs
+    from jaxja.agents.policy import FeedForwardAgents
+    from jaxja.algos.maddpg import Nets
 
     cfg = SEEING.net
     rng = np.random.default_rng(5)
@@ -468,7 +468,7 @@ def _softmax(logits):
 def test_actor_loss_entropy_term_is_minus_coef_times_mean_entropy():
     # the same key, params and batch: the loss with ent_coef c is the loss with 0 less c times
     # the policy's mean entropy (computed here in NumPy from the actor's logits)
-    from jaxja.maddpg import actor_loss
+    from jaxja.algos.maddpg import actor_loss
 
     nets, actor, critic, batch, logits = _actor_loss_setup(per_action=False)
     args = (actor, critic, jnp.int32(1), jax.random.key(3)) + batch
@@ -483,7 +483,7 @@ def test_actor_loss_entropy_term_is_minus_coef_times_mean_entropy():
 def test_expected_actor_objective_is_the_policys_mean_of_the_per_action_values():
     # -sum_k pi(k) q_k + 1e-3 mean(logits^2), q_k the critic at the one-hot own action k
     # (NumPy from the critic's outputs); no key changes it, while the Gumbel objective's does
-    from jaxja.maddpg import LOGIT_REG, actor_loss
+    from jaxja.algos.maddpg import LOGIT_REG, actor_loss
 
     nets, actor, critic, (image, scal, actions, obs), logits = _actor_loss_setup(True)
     config = PER_ACTION.replace(maddpg_actor_objective="expected").validate()
@@ -514,8 +514,8 @@ def test_expected_actor_objective_needs_per_action_critics():
 def test_per_action_critic_is_linear_in_the_own_action_and_ignores_it_as_input():
     # Q_i(s, a) = sum_k a_i[k] q_ik(s, a_-i): the values of the one-hot own actions are the
     # head's outputs, a relaxed own action gets their mix, and the others' actions matter
-    from jaxja.nets.agents import scalar_inputs
-    from jaxja.nets.feedforward import CentralCritic
+    from jaxja.agents.feedforward import CentralCritic
+    from jaxja.agents.networks import scalar_inputs
 
     cfg = SEEING.net
     rng = np.random.default_rng(6)
@@ -566,7 +566,7 @@ def test_critic_scale_widens_the_critics_embedding_and_fc_layers_only():
 def test_advantage_learning_targets_match_numpy():
     # y - alpha (max_k Q'(s, k) - Q'(s, a)): the best action's target is unchanged, the others
     # fall by alpha times their gap; alpha 0 leaves y as it is
-    from jaxja.maddpg import advantage_learning
+    from jaxja.algos.maddpg import advantage_learning
 
     rng = np.random.default_rng(7)
     y, values = rng.normal(size=(3, 10)), rng.normal(size=(3, 10, 7))
@@ -588,7 +588,7 @@ def test_advantage_learning_reads_the_target_critics_own_action_values_on_s():
     # buffer action on s, its target critic's values computed here one own action at a time
     from types import SimpleNamespace
 
-    from jaxja.maddpg import targets_of
+    from jaxja.algos.maddpg import targets_of
 
     nets, actor, critic, (image, scal, actions, obs), _ = _actor_loss_setup(True)
     rng = np.random.default_rng(8)
@@ -631,8 +631,8 @@ def test_critic_max_targets_bootstrap_from_the_own_best_next_action():
     # computed here one own action at a time; greedy targets take the own actor's argmax
     from types import SimpleNamespace
 
-    from jaxja.maddpg import targets_of
-    from jaxja.nets.agents import scalar_inputs
+    from jaxja.agents.networks import scalar_inputs
+    from jaxja.algos.maddpg import targets_of
 
     nets, actor, critic, (image, scal, actions, obs), _ = _actor_loss_setup(True)
     rng = np.random.default_rng(9)

@@ -9,10 +9,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from jaxja.algos.learner import training_env
+from jaxja.algos.ppo import add_bonus, collect_trajectory, make_ppo, ppo_optimizer, ppo_update
 from jaxja.config import preset
-from jaxja.learner import training_env
-from jaxja.ppo import add_bonus, collect_trajectory, make_ppo, ppo_optimizer, ppo_update
-from jaxja.runner import Run, RunDirError
+from jaxja.run.runner import Run, RunDirError
 
 # Its module-scoped fixture is costly: keep the module on one xdist worker (--dist loadgroup).
 pytestmark = pytest.mark.xdist_group("test_ppo")
@@ -73,7 +73,7 @@ def test_train_rewards_add_beta_times_the_bonus():
     _, traj = jax.jit(rollout(learner))(state)
     rewards, r_ja_mean, div, beta = add_bonus(learner.config, traj, jnp.int32(500))
     assert float(beta) == pytest.approx(0.25)
-    from jaxja import bonus
+    from jaxja.agents import bonus
 
     per_step = traj.maps.transpose(1, 2, 0, 3, 4)
     r_ja = bonus.ja_bonus(per_step, "jsd", "shared").transpose(2, 0, 1)

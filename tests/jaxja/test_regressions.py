@@ -9,8 +9,8 @@ import pytest
 HANG = textwrap.dedent("""
     import jax
     from jaxja.config import preset
-    from jaxja.learner import training_env
-    from jaxja.ppo import collect_trajectory, make_ppo
+    from jaxja.algos.learner import training_env
+    from jaxja.algos.ppo import collect_trajectory, make_ppo
     cfg = preset("small", env="Meetup", method="ippo", env_overrides=(("size", 6),
                  ("num_agents", 2)), num_envs=32, rollout_len=32, eval_every=8192,
                  num_minibatches=2)

@@ -14,10 +14,10 @@ import time
 import jax.numpy as jnp
 import pytest
 
-from jaxja import rundir
-from jaxja.cli import main
+from jaxja.cli.commands import main
 from jaxja.config import preset
-from jaxja.runner import NonFiniteLossError, Run
+from jaxja.run import rundir
+from jaxja.run.runner import NonFiniteLossError, Run
 
 # Its module-scoped fixture is costly: keep the module on one xdist worker (--dist loadgroup).
 pytestmark = pytest.mark.xdist_group("test_reliability")
@@ -208,7 +208,7 @@ def test_a_checkpoint_of_another_state_is_refused_and_left_in_place(tmp_path, ot
     # regression: orbax restored an array of another shape as it was saved (a later error
     # inside the program), and a checkpoint of another structure was taken for a damaged one
     # and moved aside
-    from jaxja.checkpoints import CheckpointMismatch, Checkpoints
+    from jaxja.run.checkpoints import CheckpointMismatch, Checkpoints
 
     ckpt = Checkpoints(tmp_path)
     saved = {"a": jnp.arange(8.0).reshape(2, 4), "b": jnp.ones((3,), jnp.int32)}

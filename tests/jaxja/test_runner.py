@@ -7,16 +7,16 @@ import jax
 import numpy as np
 import pytest
 
-import jaxja.runner as runner_mod
+import jaxja.run.runner as runner_mod
 from jaxja.config import preset
-from jaxja.runner import NonFiniteLossError, Run
+from jaxja.run.runner import NonFiniteLossError, Run
 
 
 def test_non_finite_loss_stops_and_keeps_the_last_good_checkpoint(tmp_path, monkeypatch):
     real = runner_mod.make_learner
 
-    def poisoned(config, mesh=None):
-        learner = real(config, mesh)
+    def poisoned(config, mesh=None, experts=None):
+        learner = real(config, mesh, experts)
 
         def chunk(state, hp=None):
             state, metrics = learner.chunk(state, hp)

@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from jaxja.nets.spatial_basis import spatial_basis
+from jaxja.agents.spatial_basis import spatial_basis
 
 
 def _reference(height: int, width: int, depth: int) -> np.ndarray:

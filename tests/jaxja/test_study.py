@@ -7,8 +7,8 @@ import pathlib
 import numpy as np
 import pytest
 
-from jaxja.attention_figure import mutual_cells, pick_steps
-from jaxja.cli import main
+from jaxja.cli.commands import main
+from jaxja.run.attention_figure import mutual_cells, pick_steps
 from jaxja.study import CLAIMS, measures, reproduce, stats
 from jaxja.study.execute import chunks_done, run_dir, train_runs
 from jaxja.study.matrix import BUDGETS, claim_runs, parse_claims, run_specs
@@ -94,7 +94,7 @@ def test_the_experts_claim_keeps_the_expert_frozen(smoke):
     """The novices' run holds the expert run's agent 0 unchanged."""
     import jax
 
-    from jaxja.evaluate_run import load_run
+    from jaxja.run.finished import load_run
 
     expert_run, expert_state = load_run(run_dir(smoke, "tasklist-expert"))
     run, state = load_run(run_dir(smoke, "tasklist-novices-ja"))

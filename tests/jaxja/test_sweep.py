@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from jaxja.config import preset
-from jaxja.plots import read_metrics
-from jaxja.runner import Run
-from jaxja.sweep import Sweep, parse_grid, program_rows, programs
+from jaxja.run.plots import read_metrics
+from jaxja.run.runner import Run
+from jaxja.run.sweep import Sweep, parse_grid, program_rows, programs
 
 # Its module-scoped fixture is costly: keep the module on one xdist worker (--dist loadgroup).
 pytestmark = pytest.mark.xdist_group("test_sweep")

@@ -1,0 +1,84 @@
+"""One seed's envs split over devices: data-parallel PPO within a seed.
+
+With `TrainConfig.env_devices = K > 1`, each PPO update runs under `jax.shard_map` over the
+mesh axis "env": every device steps its num_envs / K envs, draws its own actions and
+minibatches (its own key, `fold_in` of the device's index), and takes every gradient step
+with the gradients averaged over the K devices (`pmean`), so the parameters stay the same on
+all of them. Advantages are normalised per device, within its share of each minibatch (as
+data-parallel PPO does under `pmap`). The evaluation, the checkpoints and the seed axis are
+untouched: outside the update the state is one global array per leaf.
+
+Why: XLA:CPU runs a program's ops one after another and our updates are many small ops, so
+one seed's program keeps about 1.3 of 2 cores busy (`jaxja.run.devices`); K programs on K host
+devices run concurrently. On accelerators the same split spreads one seed over K chips.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+from jax.sharding import Mesh
+from jax.sharding import PartitionSpec as P
+
+from jaxja.algos.learner import FLAG_METRICS, SUMMED_METRICS
+
+ENV_AXIS = "env"
+SEED_AXIS = "seed"
+
+
+def run_mesh(seed_devices: int, env_devices: int = 1, devices: list | None = None) -> Mesh:
+    """The mesh (seed, env) over the first seed_devices x env_devices of `devices` (default:
+    the local devices); each seed's env devices are neighbours."""
+    need = seed_devices * env_devices
+    devices = jax.local_devices() if devices is None else devices
+    if len(devices) < need:
+        raise ValueError(f"{seed_devices} seed device(s) x env_devices={env_devices} need "
+                         f"{need} devices; this process has {len(devices)} "
+                         f"{jax.default_backend()} device(s)")
+    return jax.make_mesh((seed_devices, env_devices), (SEED_AXIS, ENV_AXIS),
+                         devices=devices[:need],
+                         axis_types=(jax.sharding.AxisType.Auto,) * 2)
+
+
+def reduce_metrics(metrics: dict[str, jax.Array], axis: str) -> dict[str, jax.Array]:
+    """One update's metrics over the devices of `axis`: sums added, flags and-ed, means
+    averaged."""
+    def reduce(name: str, value: jax.Array) -> jax.Array:
+        if name in SUMMED_METRICS:
+            return jax.lax.psum(value, axis)
+        if name in FLAG_METRICS:
+            return jax.lax.pmin(value.astype(jnp.int32), axis).astype(bool)
+        return jax.lax.pmean(value, axis)
+
+    return {k: reduce(k, v) for k, v in metrics.items()}
+
+
+def ppo_state_specs(state: Any) -> Any:
+    """PartitionSpecs of a PPOState: the env axis split (axis 0 of the env state, the
+    observation and the starts; axis 1 of the recurrent carry), the rest replicated."""
+    env0 = lambda tree: jax.tree.map(lambda _: P(ENV_AXIS), tree)  # noqa: E731
+    return state._replace(params=jax.tree.map(lambda _: P(), state.params),
+                          opt_state=jax.tree.map(lambda _: P(), state.opt_state),
+                          env_state=env0(state.env_state), obs=env0(state.obs),
+                          starts=P(ENV_AXIS),
+                          carry=jax.tree.map(lambda _: P(None, ENV_AXIS), state.carry),
+                          key=P(), env_steps=P(), updates=P())
+
+
+def split_envs(update: Callable[[Any, Any], tuple[Any, dict]], mesh: Mesh,
+               state_like: Any) -> Callable[[Any, Any], tuple[Any, dict]]:
+    """`update(state, x) -> (state, metrics)`, written for one device's share of the envs
+    (collectives over ENV_AXIS), as a function of the whole state."""
+    specs = ppo_state_specs(state_like)
+
+    def whole(state: Any, x: Any = None) -> tuple[Any, dict]:
+        # check_vma off: the update's psums and pmeans make the replicated outputs equal on
+        # every device, which JAX's varying-axes check cannot see through optax and scans.
+        return jax.shard_map(lambda s: update(s, x), mesh=mesh, in_specs=(specs,),
+                             out_specs=(specs, P()), axis_names={ENV_AXIS},
+                             check_vma=False)(state)
+
+    return whole

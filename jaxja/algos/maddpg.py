@@ -1,0 +1,400 @@
+"""MADDPG (Lowe et al., 2017) for discrete actions: the paper's centralised-critic baseline.
+
+`make_maddpg(config)` returns the same `Learner` as PPO (`init(key) -> state`,
+`chunk(state) -> (state, metrics)`), compiled end to end and vmappable over seeds.
+
+* Actors: the IPPO torso without its LSTM (`jaxja.agents.feedforward.Actor`), one per agent,
+  parameters stacked on a leading agent axis. Discrete actions go through the Gumbel-softmax
+  relaxation, straight-through (hard one-hot forward, soft gradient), at temperature
+  `maddpg_gumbel_temperature`; acting samples it (= a sample of softmax(logits)), or with
+  `maddpg_exploration="epsilon_greedy"` takes the argmax or, with probability
+  `maddpg_epsilon`, a uniform action; greedy evaluation takes the argmax.
+* Critics: one per agent (`CentralCritic`), fed the shared image once, every agent's scalar
+  inputs, every agent's per-agent image channels (NetConfig's own cell and relative
+  coordinates, when on) and every agent's action vector (`maddpg_critic="action_input"`,
+  openai/maddpg), or the other agents' action vectors and a value per own action
+  (`"per_action"`: Q_i = sum_k a_i[k] q_ik, so the own action's effect is an output).
+  Critic loss: (Q_i(s, a) - y_i)^2, y_i = r_i + gamma (1 - terminated) Q'_i(s', a'), where a'_j
+  is a hard Gumbel-softmax sample of target actor j on s' (its argmax with
+  `maddpg_target_actions="greedy"`; with `"critic_max"` the others' argmax and, for agent i
+  itself, max over its own next actions of Q'_i, as Q-learning) and a the buffer's one-hot
+  actions.
+  Time-outs bootstrap from their final observation (stored as s'); terminations do not.
+  With `maddpg_advantage_alpha` > 0 (per-action critics), y_i less alpha (max_k Q'_i(s, k) -
+  Q'_i(s, a_i)): advantage learning (Bellemare et al., 2016), wider action gaps.
+  With `maddpg_n_step` n > 1, r_i is the replay's n-step return sum_k gamma^k r_i,k (cut at
+  the episode's end, uncorrected for the exploring actions in it), s' the window's last next
+  observation and gamma becomes gamma^steps (`replay.sample_n_step`).
+  Actor loss: -Q_i(s, a_1..a_i(relaxed)..a_A) + 1e-3 mean(logits^2) (openai/maddpg's logit
+  regulariser) - maddpg_ent_coef * H(pi_i) (0 by default, as openai/maddpg), the other
+  agents' actions from the buffer, with the critic just updated. With
+  `maddpg_actor_objective="expected"` (per-action critics) the relaxed action is pi_i itself,
+  so the first term is -sum_k pi_i(k) q_ik.
+* Targets: Polyak averaging after every gradient step, target <- (1 - tau) target + tau online.
+* Replay: `jaxja.algos.replay`, a ring buffer of the last `maddpg_buffer_episodes * max_steps`
+  steps.
+* Schedule: an update is `rollout_len` vectorised steps of `num_envs` envs (exploring, written
+  to the buffer), then `max(1, steps_per_update // maddpg_train_every)` gradient steps (each:
+  every critic, then every actor, vmapped over agents), skipped until the buffer holds a batch.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from jaxja.agents.feedforward import CentralCritic
+from jaxja.agents.io import agent_major
+from jaxja.agents.networks import scalar_inputs
+from jaxja.agents.policy import FeedForwardAgents
+from jaxja.algos import replay
+from jaxja.algos.evaluation import epsilon_greedy, make_evaluate
+from jaxja.algos.hparams import HParams, with_hparams
+from jaxja.algos.learner import Learner, Metrics, make_optimizer, run_chunk, training_env
+from jaxja.config import TrainConfig
+from jaxja.config.net import NetConfig
+
+LOGIT_REG = 1e-3  # openai/maddpg: p_loss = -mean(q) + 1e-3 * mean(square(logits))
+
+
+# ----- the formulas (tested against NumPy) ------------------------------------------------------
+def gumbel_softmax(key: jax.Array, logits: jax.Array, temperature: float,
+                   hard: bool = True) -> jax.Array:
+    """A Gumbel-softmax sample over the last axis: softmax((logits + g) / temperature), or with
+    `hard` the one-hot of its argmax in the forward pass and the soft sample's gradient."""
+    g = jax.random.gumbel(key, logits.shape, logits.dtype)
+    soft = jax.nn.softmax((logits + g) / temperature, axis=-1)
+    if not hard:
+        return soft
+    one_hot = jax.nn.one_hot(jnp.argmax(soft, -1), logits.shape[-1], dtype=soft.dtype)
+    return soft + jax.lax.stop_gradient(one_hot - soft)
+
+
+def critic_targets(rewards: jax.Array, terminated: jax.Array, next_q: jax.Array,
+                   discount: float | jax.Array) -> jax.Array:
+    """y = r + discount * (1 - terminated) * Q'(s', a'); terminated and discount (gamma, or
+    gamma^steps of n-step returns) broadcast over agents."""
+    return rewards + discount * (1.0 - terminated.astype(rewards.dtype)) * next_q
+
+
+def advantage_learning(y: jax.Array, values: jax.Array, actions: jax.Array,
+                       alpha: float) -> jax.Array:
+    """Bellemare et al. (2016)'s advantage-learning targets: y - alpha (max_k Q'(s, k) -
+    Q'(s, a)), with `values` [..., n] the target critic's value of each own action on s and
+    `actions` [..., n] the one-hot action taken. Its fixed point keeps the best action's value
+    and widens every gap 1 / (1 - alpha) times: under Meetup's shaping a wasted step costs
+    only (1 - gamma) V, within the critics' error."""
+    gap = values.max(-1) - (values * actions).sum(-1)
+    return y - alpha * gap
+
+
+def polyak(target: Any, online: Any, tau: float) -> Any:
+    """target <- (1 - tau) * target + tau * online, leaf by leaf."""
+    return jax.tree.map(lambda t, o: (1.0 - tau) * t + tau * o, target, online)
+
+
+def entropy(logits: jax.Array) -> jax.Array:
+    logp = jax.nn.log_softmax(logits, -1)
+    return -(jnp.exp(logp) * logp).sum(-1)
+
+
+class MADDPGState(NamedTuple):
+    actor_params: Any  # stacked per agent
+    critic_params: Any
+    target_actor_params: Any
+    target_critic_params: Any
+    actor_opt_state: Any
+    critic_opt_state: Any
+    buffer: replay.Buffer
+    env_state: Any  # [N] EpisodeStats(AutoReset(env)) states
+    obs: Any  # [N, A, ...]
+    key: jax.Array
+    env_steps: jax.Array  # int32
+    updates: jax.Array  # int32
+    grad_steps: jax.Array  # int32, gradient steps taken (skipped ones not counted)
+
+
+class Nets(NamedTuple):
+    """What the MADDPG functions share: the actors, the critic module, the optimiser."""
+
+    agents: FeedForwardAgents
+    critic: CentralCritic
+    tx: optax.GradientTransformation
+
+
+def gradient_steps_per_update(config: TrainConfig) -> int:
+    """One gradient step every `maddpg_train_every` env steps, at least one per update."""
+    return max(1, config.steps_per_update // config.maddpg_train_every)
+
+
+def stored_done(config: TrainConfig, done: jax.Array) -> jax.Array | None:
+    """The `done` [N] the buffer keeps: only n-step returns need it."""
+    return None if config.maddpg_n_step == 1 else done
+
+
+def min_buffer_size(config: TrainConfig) -> int:
+    """The slots written before gradient steps start: a batch, and one n-step window."""
+    return max(config.maddpg_batch_size, (config.maddpg_n_step - 1) * config.num_envs + 1)
+
+
+def actor_logits(nets: Nets, params: Any, obs_a: Any) -> jax.Array:
+    """Agent-major observations [A, N, ...] -> logits [A, N, n_actions]."""
+    return nets.agents.logits_of(params, obs_a)
+
+
+def critic_q(nets: Nets, params: Any, image: jax.Array, scalars: jax.Array,
+             actions: jax.Array, obs: Any, all_values: bool = False) -> jax.Array:
+    """Stacked critics [A] on a shared input: image [B, ...], scalars [B, A, F], actions
+    [B, A, n] or per critic [A, B, A, n] (then vmapped too), obs (positions [B, A, 2] and
+    directions [B, A] read) -> Q [A, B] (with `all_values`: [A, B, n], a value per own action)."""
+    axis = 0 if actions.ndim == 4 else None
+    agents = jnp.arange(scalars.shape[-2])
+    apply = functools.partial(nets.critic.apply, all_values=all_values)
+    return jax.vmap(apply, in_axes=(0, None, None, axis, None, None, 0))(
+        params, image, scalars, actions, obs.position, obs.direction, agents)
+
+
+def init_state(nets: Nets, env: Any, config: TrainConfig, key: jax.Array) -> MADDPGState:
+    A, N, n_act = env.num_agents, config.num_envs, config.net.num_actions
+    k_env, k_actor, k_critic, key = jax.random.split(key, 4)
+    obs, env_state = jax.vmap(env.reset)(jax.random.split(k_env, N))
+    obs_a = agent_major(obs)
+    image, scal = obs_a.image[0], scalar_inputs(obs_a, nets.agents.cfg)  # [N, ...], [A, N, F]
+    actor_params = nets.agents.init(k_actor, image, scal, obs_a.position, obs_a.direction)
+    critic_params = jax.vmap(nets.critic.init, in_axes=(0, None, None, None, None, None, 0))(
+        jax.random.split(k_critic, A), image, scal.swapaxes(0, 1), jnp.zeros((N, A, n_act)),
+        obs.position, obs.direction, jnp.arange(A))
+    example = replay.make_transitions(
+        obs, jnp.zeros((N, A), jnp.int32), jnp.zeros((N, A)),
+        {"final_obs": obs, "terminated": jnp.zeros((N,), bool)},
+        stored_done(config, jnp.zeros((N,), bool)))
+    capacity = config.maddpg_buffer_episodes * env.max_steps
+    buffer = replay.init(capacity, jax.tree.map(lambda x: x[0], example))
+    return MADDPGState(
+        actor_params=actor_params, critic_params=critic_params,
+        target_actor_params=actor_params, target_critic_params=critic_params,
+        actor_opt_state=jax.vmap(nets.tx.init)(actor_params),
+        critic_opt_state=jax.vmap(nets.tx.init)(critic_params), buffer=buffer,
+        env_state=env_state, obs=obs, key=key, env_steps=jnp.int32(0), updates=jnp.int32(0),
+        grad_steps=jnp.int32(0))
+
+
+# ----- acting and storing ------------------------------------------------------------------------
+def explore(key: jax.Array, logits: jax.Array, config: TrainConfig) -> jax.Array:
+    """Exploring actions int32 [...] from logits [..., n]: a Gumbel-softmax sample (a sample
+    of softmax(logits)), or with `maddpg_exploration="epsilon_greedy"` the argmax, replaced
+    by a uniform action with probability `maddpg_epsilon` (the replay then holds the states
+    the greedy policy reaches, where it may stall)."""
+    if config.maddpg_exploration == "epsilon_greedy":
+        return epsilon_greedy(key, jnp.argmax(logits, -1), logits.shape[-1],
+                              config.maddpg_epsilon)
+    sample = gumbel_softmax(key, logits, config.maddpg_gumbel_temperature)
+    return jnp.argmax(sample, -1).astype(jnp.int32)
+
+
+def act(nets: Nets, env: Any, config: TrainConfig, st: MADDPGState, _: Any = None):
+    """One exploring step of every env (`explore`): the state after it and (transitions [N],
+    finished return, finished episodes, policy entropy)."""
+    N = st.obs.direction.shape[0]
+    key, k_act, k_env = jax.random.split(st.key, 3)
+    logits = actor_logits(nets, st.actor_params, agent_major(st.obs))  # [A, N, n]
+    actions = explore(k_act, logits, config)
+    obs, env_state, reward, done, info = jax.vmap(env.step)(
+        jax.random.split(k_env, N), st.env_state, actions.T)
+    trans = replay.make_transitions(st.obs, actions.T, reward, info, stored_done(config, done))
+    ep = info["episode"]
+    out = (trans, (ep["returns"].sum(-1) * done).sum(), done.sum(), entropy(logits).mean())
+    return st._replace(env_state=env_state, obs=obs, key=key), out
+
+
+def collect_and_store(nets: Nets, env: Any, config: TrainConfig,
+                      state: MADDPGState) -> tuple[MADDPGState, Metrics]:
+    """`rollout_len` steps of every env, their T * N transitions written to the buffer."""
+    T, N = config.rollout_len, config.num_envs
+    # The buffer stays out of the scan's carry; the transitions go in at once.
+    buffer = state.buffer
+    step = functools.partial(act, nets, env, config)
+    state, (trans, ep_return, episodes, ent) = jax.lax.scan(
+        step, state._replace(buffer=None), None, length=T)
+    trans = jax.tree.map(lambda x: x.reshape((T * N,) + x.shape[2:]), trans)
+    state = state._replace(buffer=replay.add(buffer, trans), env_steps=state.env_steps + T * N)
+    return state, {"train_return_sum": ep_return.sum(), "train_episodes": episodes.sum(),
+                   "entropy": ent.mean(), "reward_finite": jnp.isfinite(trans.rewards).all()}
+
+
+# ----- the losses --------------------------------------------------------------------------------
+def critic_loss(nets: Nets, params: Any, image: jax.Array, scalars: jax.Array,
+                actions: jax.Array, obs: Any, y: jax.Array,
+                i: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Agent i's critic: (Q(s, a) - y)^2 on the buffer's actions; returns (loss, Q)."""
+    q = nets.critic.apply(params, image, scalars, actions, obs.position, obs.direction, i)
+    return jnp.mean((q - y) ** 2), q
+
+
+def own_action(key: jax.Array, logits: jax.Array, config: TrainConfig) -> jax.Array:
+    """The actor's action vector [B, n] put into its critic: a straight-through Gumbel-softmax
+    sample, or with `maddpg_actor_objective="expected"` the probabilities softmax(logits).
+    A per-action critic is linear in it (Q_i = sum_k a_i[k] q_ik), so the probabilities give
+    the policy's exact mean value, sum_k pi_k q_ik: every action's value reaches the actor at
+    every step, without sampling noise."""
+    if config.maddpg_actor_objective == "expected":
+        return jax.nn.softmax(logits, -1)
+    return gumbel_softmax(key, logits, config.maddpg_gumbel_temperature)
+
+
+def actor_loss(nets: Nets, config: TrainConfig, params: Any, critic_params: Any,
+               i: jax.Array, key: jax.Array, image: jax.Array, scalars: jax.Array,
+               actions: jax.Array, obs: Any) -> jax.Array:
+    """Agent i's loss: its relaxed action (`own_action`) replaces its buffer action in its
+    critic; less `maddpg_ent_coef` times its policy's entropy."""
+    num_agents = actions.shape[1]
+    logits = nets.agents.model.apply(params, image, scalars[:, i], obs.position[:, i],
+                                     obs.direction[:, i])
+    relaxed = own_action(key, logits, config)  # [B, n]
+    mine = (jnp.arange(num_agents) == i)[None, :, None]
+    q = nets.critic.apply(critic_params, image, scalars,
+                          jnp.where(mine, relaxed[:, None], actions), obs.position,
+                          obs.direction, i)
+    return (-q.mean() + LOGIT_REG * jnp.mean(logits ** 2)
+            - config.maddpg_ent_coef * entropy(logits).mean())
+
+
+def target_actions(key: jax.Array, logits: jax.Array, config: TrainConfig) -> jax.Array:
+    """The target actors' one-hot next actions: a hard Gumbel-softmax sample, or the argmax
+    (`maddpg_target_actions="greedy"`: the critics then value the greedy policy, which is the
+    one evaluated; with samples, an action that stalls the greedy actor costs one step)."""
+    if config.maddpg_target_actions in ("greedy", "critic_max"):
+        return jax.nn.one_hot(jnp.argmax(logits, -1), logits.shape[-1], dtype=logits.dtype)
+    return gumbel_softmax(key, logits, config.maddpg_gumbel_temperature)
+
+
+def targets_of(nets: Nets, config: TrainConfig, st: MADDPGState, batch: replay.Transition,
+               discount: jax.Array, key: jax.Array) -> jax.Array:
+    """y [A, B] from the target actors' actions on s' (`target_actions`) and the target
+    critics; `discount` [B] is gamma, or gamma^steps of the batch's n-step returns."""
+    nxt = batch.next_obs
+    next_image, next_scal = nxt.image, scalar_inputs(nxt, nets.agents.cfg)  # [B, A, F]
+    next_logits = nets.agents.logits(st.target_actor_params, next_image,
+                                     next_scal.swapaxes(0, 1), nxt.position.swapaxes(0, 1),
+                                     nxt.direction.swapaxes(0, 1))  # [A, B, n]
+    next_actions = target_actions(key, next_logits, config)
+    # critic_max: the own next action is the target critic's best (its input ignores it)
+    best = config.maddpg_target_actions == "critic_max"
+    next_q = critic_q(nets, st.target_critic_params, next_image, next_scal,
+                      next_actions.swapaxes(0, 1), nxt, all_values=best)
+    next_q = next_q.max(-1) if best else next_q
+    y = critic_targets(batch.rewards.T, batch.terminated[None], next_q, discount[None])
+    if config.maddpg_advantage_alpha == 0:
+        return y
+    taken = jax.nn.one_hot(batch.actions, config.net.num_actions)  # [B, A, n]
+    values = critic_q(nets, st.target_critic_params, batch.obs.image,
+                      scalar_inputs(batch.obs, nets.agents.cfg), taken, batch.obs,
+                      all_values=True)  # [A, B, n]
+    return advantage_learning(y, values, taken.swapaxes(0, 1), config.maddpg_advantage_alpha)
+
+
+def apply_grads(tx: optax.GradientTransformation, params: Any, grads: Any,
+                opt_state: Any) -> tuple[Any, Any]:
+    updates, opt_state = jax.vmap(tx.update)(grads, opt_state, params)
+    return optax.apply_updates(params, updates), opt_state
+
+
+# ----- one gradient step -------------------------------------------------------------------------
+def train_step(nets: Nets, config: TrainConfig, st: MADDPGState, buffer: replay.Buffer,
+               key: jax.Array) -> tuple[MADDPGState, Metrics]:
+    """Sample a batch; every critic, then every actor (with the critics just updated); Polyak."""
+    k_sample, k_next, k_actor = jax.random.split(key, 3)
+    batch, discount = replay.sample_n_step(buffer, k_sample, config.maddpg_batch_size,
+                                           config.maddpg_n_step, config.num_envs, config.gamma)
+    A, tau = st.obs.direction.shape[1], config.maddpg_tau
+    image, scal = batch.obs.image, scalar_inputs(batch.obs, nets.agents.cfg)  # [B, A, F]
+    actions = jax.nn.one_hot(batch.actions, config.net.num_actions)  # [B, A, n]
+    y = targets_of(nets, config, st, batch, discount, k_next)
+    critic_grad = jax.vmap(jax.value_and_grad(functools.partial(critic_loss, nets), has_aux=True),
+                           in_axes=(0, None, None, None, None, 0, 0))
+    (c_loss, q), c_grads = critic_grad(st.critic_params, image, scal, actions, batch.obs, y,
+                                       jnp.arange(A))
+    critic_params, c_opt = apply_grads(nets.tx, st.critic_params, c_grads, st.critic_opt_state)
+    actor_grad = jax.vmap(jax.value_and_grad(functools.partial(actor_loss, nets, config)),
+                          in_axes=(0, 0, 0, 0, None, None, None, None))
+    a_loss, a_grads = actor_grad(st.actor_params, critic_params, jnp.arange(A),
+                                 jax.random.split(k_actor, A), image, scal, actions, batch.obs)
+    actor_params, a_opt = apply_grads(nets.tx, st.actor_params, a_grads, st.actor_opt_state)
+    st = st._replace(
+        actor_params=actor_params, critic_params=critic_params,
+        target_actor_params=polyak(st.target_actor_params, actor_params, tau),
+        target_critic_params=polyak(st.target_critic_params, critic_params, tau),
+        actor_opt_state=a_opt, critic_opt_state=c_opt, grad_steps=st.grad_steps + 1)
+    return st, {"critic_loss": c_loss.mean(), "actor_loss": a_loss.mean(), "q_mean": q.mean()}
+
+
+_LOSSES = ("critic_loss", "actor_loss", "q_mean")
+
+
+def maddpg_update(nets: Nets, env: Any, config: TrainConfig, state: MADDPGState,
+                  _: Any = None) -> tuple[MADDPGState, Metrics]:
+    """Collect and store, then the update's gradient steps (skipped until the buffer holds a
+    batch: their metrics are NaN)."""
+    state, roll = collect_and_store(nets, env, config, state)
+    buffer = state.buffer
+    ready = buffer.size >= min_buffer_size(config)
+    nan_metrics = {k: jnp.float32(jnp.nan) for k in _LOSSES}
+
+    def grad_step(st, key):
+        return jax.lax.cond(ready, lambda: train_step(nets, config, st, buffer, key),
+                            lambda: (st, nan_metrics))
+
+    # The buffer stays out of the carry (it is only read here): no select copies it.
+    key, k_train = jax.random.split(state.key)
+    state, m = jax.lax.scan(grad_step, state._replace(key=key, buffer=None),
+                            jax.random.split(k_train, gradient_steps_per_update(config)))
+    state = state._replace(buffer=buffer)
+    finite = jnp.isfinite(jnp.stack([m["critic_loss"], m["actor_loss"]])).all()
+    metrics = {k: v.mean() for k, v in m.items()}
+    metrics.update(roll, loss_finite=finite | ~ready)
+    return state._replace(updates=state.updates + 1), metrics
+
+
+def critic_net(cfg: TrainConfig) -> NetConfig:
+    """The critics' NetConfig: the actors' with the image embedding and fc layers
+    `maddpg_critic_scale` times as wide (a critic reads all the agents through one embedding)."""
+    k, net = cfg.maddpg_critic_scale, cfg.net
+    return dataclasses.replace(net, head_dim=net.head_dim * k,
+                               fc_sizes=tuple(size * k for size in net.fc_sizes))
+
+
+def make_nets(cfg: TrainConfig, agents: FeedForwardAgents) -> Nets:
+    """The actors `agents`, the critics and the optimiser of `cfg` (its learning rate may be
+    traced: `with_hparams`)."""
+    critic = CentralCritic(critic_net(cfg), per_action=cfg.maddpg_critic == "per_action")
+    return Nets(agents, critic, make_optimizer(cfg.maddpg_lr, cfg.max_grad_norm))
+
+
+def make_maddpg(config: TrainConfig) -> Learner:
+    config = config.validate()
+    base_env = config.make_env()
+    env = training_env(base_env)
+    agents = FeedForwardAgents(config.net, base_env.num_agents)
+    nets = make_nets(config, agents)
+    evaluate = make_evaluate(base_env, agents, config.eval_episodes)
+    policy_params = lambda s: s.actor_params  # noqa: E731
+
+    def chunk(state: MADDPGState, hp: HParams | None = None) -> tuple[MADDPGState, Metrics]:
+        """`updates_per_chunk` updates and an evaluation; `hp`: traced settings."""
+        cfg = with_hparams(config, hp)
+        update = functools.partial(maddpg_update, make_nets(cfg, agents), env, cfg)
+        state, metrics = run_chunk(update, evaluate, policy_params, config.updates_per_chunk,
+                                   state, nan_mean=_LOSSES)
+        nan = jnp.float32(jnp.nan)
+        metrics.update(ja_bonus=nan, divergence=nan, grad_steps=state.grad_steps,
+                       buffer_size=state.buffer.size)
+        return state, metrics
+
+    return Learner(config=config, env=base_env, agents=agents,
+                   init=functools.partial(init_state, nets, env, config), chunk=chunk,
+                   evaluate=evaluate, policy_params=policy_params)

@@ -1,0 +1,316 @@
+"""Independent recurrent PPO with the joint-attention bonus, as module-level pure functions.
+
+One update, in the order `ppo_update` runs it:
+
+1. `collect_trajectory`: a rollout `scan` of `rollout_len` steps over `num_envs`
+   auto-resetting envs, storing the attention maps the policy produced;
+2. `add_bonus`: env rewards plus beta * r_JA, from the stored maps (no network rerun);
+3. `advantages`: GAE, bootstrapping time-outs from their final observation;
+4. `run_epochs`: epochs of minibatches of whole sequences (nested `scan`s), each a step of
+   Adam on `ppo_loss`.
+
+`make_ppo(config)` wires them into a `Learner`. Agents share no parameters: parameters and
+optimiser states are stacked on a leading agent axis and everything is vmapped over it.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any, NamedTuple
+
+import distrax
+import jax
+import jax.numpy as jnp
+import optax
+
+from jaxja.agents import bonus
+from jaxja.agents.io import add_time, agent_major
+from jaxja.agents.policy import Agents, one_image
+from jaxja.algos import env_split
+from jaxja.algos.evaluation import make_evaluate
+from jaxja.algos.experts import Experts, check_fits, keep_frozen, put_experts
+from jaxja.algos.gae import gae
+from jaxja.algos.hparams import HParams, bonus_beta_max, with_hparams
+from jaxja.algos.learner import Learner, Metrics, make_optimizer, run_chunk, training_env
+from jaxja.config import TrainConfig
+
+
+class PPOState(NamedTuple):
+    params: Any  # stacked per agent
+    opt_state: Any  # stacked per agent
+    env_state: Any  # [N] EpisodeStats(AutoReset(env)) states
+    obs: Any  # [N, A, ...] the current observation
+    starts: jax.Array  # [N] the current observation begins an episode
+    carry: Any  # [A, N, lstm] recurrent states before the current observation
+    key: jax.Array
+    env_steps: jax.Array  # int32, env steps taken (per env batch: steps x num_envs)
+    updates: jax.Array  # int32
+
+
+class Rollout(NamedTuple):
+    obs: Any  # [A, T, N, ...]
+    starts: jax.Array  # [T, N]
+    actions: jax.Array  # [A, T, N]
+    log_probs: jax.Array
+    values: jax.Array
+    final_values: jax.Array  # [A, T, N] value of the final observation where truncated
+    rewards: jax.Array  # [A, T, N] env rewards
+    terminated: jax.Array  # [T, N]
+    truncated: jax.Array
+    done: jax.Array
+    maps: Any  # [A, T, N, H, W] head-mean attention, or None
+    episode_return: jax.Array  # [T] summed over agents and finished episodes
+    episodes: jax.Array  # [T] finished episodes
+
+
+class TrainRewards(NamedTuple):
+    rewards: jax.Array  # [A, T, N] what PPO trains on
+    ja_bonus: jax.Array  # mean r_JA (NaN without attention)
+    divergence: jax.Array  # mean pairwise divergence (NaN without attention)
+    beta: jax.Array
+
+
+class Batch(NamedTuple):
+    """Sequences to learn from: fields [A, T, N, ...] but carry0 [A, N, ...], starts [T, N]."""
+
+    carry0: Any  # recurrent states before each sequence's first step
+    obs: Any
+    starts: jax.Array
+    actions: jax.Array
+    log_probs: jax.Array
+    values: jax.Array
+    advantages: jax.Array
+    targets: jax.Array
+
+
+# Over agents; the episode starts are shared.
+_AGENT_AXES = Batch(carry0=0, obs=0, starts=None, actions=0, log_probs=0, values=0,
+                    advantages=0, targets=0)
+
+
+def init_state(env: Any, agents: Agents, tx: optax.GradientTransformation, num_envs: int,
+               key: jax.Array, experts: Experts | None = None) -> PPOState:
+    k_env, k_net, key = jax.random.split(key, 3)
+    obs, env_state = jax.vmap(env.reset)(jax.random.split(k_env, num_envs))
+    params = put_experts(experts, agents.init(k_net, agent_major(obs)))
+    return PPOState(params=params, opt_state=jax.vmap(tx.init)(params), env_state=env_state,
+                    obs=obs, starts=jnp.ones((num_envs,), bool),
+                    carry=agents.initial_carry(num_envs), key=key, env_steps=jnp.int32(0),
+                    updates=jnp.int32(0))
+
+
+# ----- 1. acting ---------------------------------------------------------------------------------
+def _rollout_step(env: Any, agents: Agents, st: PPOState, _) -> tuple[PPOState, Rollout]:
+    """One vectorised step of every env; the Rollout fields come out time-major."""
+    A, N = agents.num_agents, st.starts.shape[0]
+    key, k_act, k_env = jax.random.split(st.key, 3)
+    carry, logits, values, maps = agents.apply(st.params, st.carry, add_time(agent_major(st.obs)),
+                                               st.starts[None])
+    actions, log_probs = agents.sample(k_act, logits[:, 0])
+    obs, env_state, reward, done, info = jax.vmap(env.step)(
+        jax.random.split(k_env, N), st.env_state, actions.T)
+
+    # A time-out bootstraps from its final observation; the value net is run on it only on
+    # steps where some env timed out.
+    def final_value():
+        return agents.value(st.params, carry, add_time(agent_major(info["final_obs"])),
+                            jnp.zeros((1, N), bool))[:, 0]
+
+    final_values = jax.lax.cond(info["truncated"].any(), final_value, lambda: jnp.zeros((A, N)))
+    ep = info["episode"]
+    out = Rollout(obs=agent_major(st.obs), starts=st.starts, actions=actions,
+                  log_probs=log_probs, values=values[:, 0], final_values=final_values,
+                  rewards=reward.T, terminated=info["terminated"], truncated=info["truncated"],
+                  done=done, maps=None if maps is None else maps[:, 0],
+                  episode_return=(ep["returns"].sum(-1) * done).sum(), episodes=done.sum())
+    return st._replace(env_state=env_state, obs=obs, starts=done, carry=carry, key=key), out
+
+
+_PER_AGENT = ("obs", "actions", "log_probs", "values", "final_values", "rewards", "maps")
+
+
+def collect_trajectory(env: Any, agents: Agents, num_steps: int,
+                       state: PPOState) -> tuple[PPOState, Rollout]:
+    """`num_steps` steps of every env: (the state after them, the trajectory, agent axis
+    first for the per-agent fields)."""
+    state, traj = jax.lax.scan(functools.partial(_rollout_step, env, agents), state, None,
+                               length=num_steps)
+    traj = traj._replace(**{f: jax.tree.map(lambda x: x.swapaxes(0, 1), getattr(traj, f))
+                            for f in _PER_AGENT})
+    num_envs = state.starts.shape[0]
+    return state._replace(env_steps=state.env_steps + num_steps * num_envs), traj
+
+
+# ----- 2. the bonus ------------------------------------------------------------------------------
+def add_bonus(config: TrainConfig, traj: Rollout, env_steps: jax.Array) -> TrainRewards:
+    """Env rewards plus beta * r_JA for 'ja' (beta at `env_steps`); r_JA and the divergence
+    are logged for 'attention' too."""
+    if traj.maps is None:
+        nan = jnp.float32(jnp.nan)
+        return TrainRewards(traj.rewards, nan, nan, jnp.float32(0.0))
+    per_step = traj.maps.transpose(1, 2, 0, 3, 4)  # [T, N, A, H, W]
+    r_ja = bonus.ja_bonus(per_step, config.divergence, config.aggregation,
+                          config.clip_threshold).transpose(2, 0, 1)  # [A, T, N]
+    div = bonus.mean_pairwise_divergence(per_step, config.divergence, config.clip_threshold)
+    beta = bonus.beta_schedule(env_steps, bonus_beta_max(config), config.beta_warmup_steps)
+    return TrainRewards(traj.rewards + beta * r_ja, r_ja.mean(), div.mean(), beta)
+
+
+# ----- 3. advantages -----------------------------------------------------------------------------
+def advantages(config: TrainConfig, traj: Rollout, rewards: jax.Array,
+               last_values: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """(advantages, value targets) [A, T, N] by GAE; `last_values` [A, 1, N] is the value of
+    the observation after the last step. A time-out bootstraps from its final observation."""
+    next_values = jnp.concatenate([traj.values[:, 1:], last_values], axis=1)
+    next_values = jnp.where(traj.truncated[None], traj.final_values, next_values)
+    return jax.vmap(gae, in_axes=(0, 0, 0, None, None, None, None))(
+        rewards, traj.values, next_values, traj.terminated, traj.done, config.gamma,
+        config.gae_lambda)
+
+
+# ----- 4. learning -------------------------------------------------------------------------------
+def ppo_loss(model: Any, config: TrainConfig, params: Any,
+             batch: Batch) -> tuple[jax.Array, Metrics]:
+    """One agent's clipped PPO loss on `batch` (its fields without the agent axis)."""
+    _, (logits, values, _) = model.apply(params, batch.carry0, batch.obs, batch.starts)
+    dist = distrax.Categorical(logits=logits)
+    log_probs = dist.log_prob(batch.actions)
+    entropy = dist.entropy().mean()
+    ratio = jnp.exp(log_probs - batch.log_probs)
+    adv = batch.advantages
+    adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+    clipped = jnp.clip(ratio, 1 - config.clip_eps, 1 + config.clip_eps)
+    pg_loss = -jnp.minimum(ratio * adv, clipped * adv).mean()
+    old = batch.values
+    v_clip = old + jnp.clip(values - old, -config.clip_eps, config.clip_eps)
+    v_loss = 0.5 * jnp.maximum((values - batch.targets) ** 2,
+                               (v_clip - batch.targets) ** 2).mean()
+    loss = pg_loss + config.vf_coef * v_loss - config.ent_coef * entropy
+    aux = {"policy_loss": pg_loss, "value_loss": v_loss, "entropy": entropy,
+           "approx_kl": ((ratio - 1) - jnp.log(ratio)).mean(),
+           "clip_frac": (jnp.abs(ratio - 1) > config.clip_eps).mean(), "loss": loss}
+    return loss, aux
+
+
+def loss_grads(model: Any, config: TrainConfig, params: Any,
+               batch: Batch) -> tuple[Any, Metrics]:
+    """Every agent's gradient of `ppo_loss` (stacked params, batch fields [A, ...])."""
+    grad = jax.grad(functools.partial(ppo_loss, model, config), has_aux=True)
+    obs, obs_axes = one_image(batch.obs)
+    return jax.vmap(grad, in_axes=(0, _AGENT_AXES._replace(obs=obs_axes)))(
+        params, batch._replace(obs=obs))
+
+
+def select_envs(batch: Batch, idx: jax.Array) -> Batch:
+    """The sequences of envs `idx`."""
+    pick = lambda x: jnp.take(x, idx, axis=2)  # noqa: E731  [A, T, N, ...]
+    return Batch(carry0=jax.tree.map(lambda x: jnp.take(x, idx, axis=1), batch.carry0),
+                 obs=jax.tree.map(pick, batch.obs), starts=batch.starts[:, idx],
+                 actions=pick(batch.actions), log_probs=pick(batch.log_probs),
+                 values=pick(batch.values), advantages=pick(batch.advantages),
+                 targets=pick(batch.targets))
+
+
+def run_epochs(model: Any, tx: optax.GradientTransformation, config: TrainConfig, params: Any,
+               opt_state: Any, data: Batch, key: jax.Array,
+               axis: str | None = None) -> tuple[Any, Any, Metrics]:
+    """`num_epochs` passes over the envs' sequences in `num_minibatches` random minibatches,
+    one Adam step each; the loss terms come out stacked [epochs, minibatches]. Under `axis`
+    (`jaxja.algos.env_split`) `data` is one device's envs and the gradients are averaged over it."""
+    num_envs = data.starts.shape[1]
+    mb = num_envs // config.num_minibatches
+
+    def minibatch(carry, idx):
+        params, opt_state = carry
+        grads, aux = loss_grads(model, config, params, select_envs(data, idx))
+        if axis is not None:
+            grads = jax.lax.pmean(grads, axis)
+        updates, opt_state = jax.vmap(tx.update)(grads, opt_state, params)
+        return (optax.apply_updates(params, updates), opt_state), aux
+
+    def epoch(carry, key):
+        perm = jax.random.permutation(key, num_envs).reshape(config.num_minibatches, mb)
+        return jax.lax.scan(minibatch, carry, perm)
+
+    (params, opt_state), aux = jax.lax.scan(epoch, (params, opt_state),
+                                            jax.random.split(key, config.num_epochs))
+    return params, opt_state, aux
+
+
+def ppo_update(env: Any, agents: Agents, tx: optax.GradientTransformation, config: TrainConfig,
+               state: PPOState, _: Any = None, experts: Experts | None = None,
+               axis: str | None = None) -> tuple[PPOState, Metrics]:
+    """One update: collect, add the bonus, advantages, epochs of minibatches; experts' rows
+    of the parameters and optimiser state are put back as they were. Under `axis`
+    (`jaxja.algos.env_split`) `state` holds one device's envs."""
+    start = state
+    if axis is not None:  # every device draws its own randomness; all carry on one key
+        next_key, k_device = jax.random.split(state.key)
+        state = state._replace(key=jax.random.fold_in(k_device, jax.lax.axis_index(axis)))
+    state, traj = collect_trajectory(env, agents, config.rollout_len, state)
+    if axis is not None:  # the env steps of every device's envs
+        taken = (state.env_steps - start.env_steps) * jax.lax.psum(1, axis)
+        state = state._replace(env_steps=start.env_steps + taken)
+    train = add_bonus(config, traj, start.env_steps)
+    last_values = agents.value(state.params, state.carry, add_time(agent_major(state.obs)),
+                               state.starts[None])
+    adv, targets = advantages(config, traj, train.rewards, last_values)
+    data = Batch(carry0=start.carry, obs=traj.obs, starts=traj.starts, actions=traj.actions,
+                 log_probs=traj.log_probs, values=traj.values, advantages=adv, targets=targets)
+    key, k_epochs = jax.random.split(state.key)
+    params, opt_state, aux = run_epochs(agents.model, tx, config, state.params, state.opt_state,
+                                        data, k_epochs, axis)
+    if experts is not None:
+        params, opt_state = keep_frozen(experts.frozen, (params, opt_state),
+                                        (state.params, state.opt_state))
+    metrics = {k: v.mean() for k, v in aux.items()}
+    finite = jnp.isfinite(jnp.stack([aux["loss"].sum(), aux["value_loss"].sum()])).all()
+    metrics.update(train_return_sum=traj.episode_return.sum(),
+                   train_episodes=traj.episodes.sum(), ja_bonus=train.ja_bonus,
+                   divergence=train.divergence, beta=train.beta,
+                   env_reward=traj.rewards.sum(0).mean(), loss_finite=finite,
+                   reward_finite=jnp.isfinite(traj.rewards).all())
+    if axis is not None:
+        metrics, key = env_split.reduce_metrics(metrics, axis), next_key
+    state = state._replace(params=params, opt_state=opt_state, key=key,
+                           updates=state.updates + 1)
+    return state, metrics
+
+
+def ppo_optimizer(config: TrainConfig) -> optax.GradientTransformation:
+    """Adam with eps 1e-5 (PPO's usual choice) after gradient clipping."""
+    return make_optimizer(config.lr, config.max_grad_norm, eps=1e-5)
+
+
+def make_ppo(config: TrainConfig, mesh: Any = None, experts: Experts | None = None) -> Learner:
+    """The PPO learner; with `config.env_devices` > 1 its updates split each seed's envs over
+    the "env" axis of `mesh` (default: the first env_devices local devices). `experts`: frozen
+    agents, whose rows are put back after every update."""
+    config = config.validate()
+    base_env = config.make_env()
+    env = training_env(base_env)
+    agents = Agents(config.method, config.net, base_env.num_agents)
+    tx = ppo_optimizer(config)
+    init = functools.partial(init_state, env, agents, tx, config.num_envs)
+    state_like = jax.eval_shape(init, jax.random.PRNGKey(0))
+    if experts is not None:
+        check_fits(experts, state_like.params)
+    evaluate = make_evaluate(base_env, agents, config.eval_episodes, config.divergence,
+                             config.aggregation, config.clip_threshold)
+    policy_params = lambda s: s.params  # noqa: E731
+
+    def chunk(state: PPOState, hp: HParams | None = None) -> tuple[PPOState, Metrics]:
+        """`updates_per_chunk` updates and an evaluation; `hp`: traced settings."""
+        cfg = with_hparams(config, hp)
+        update = functools.partial(ppo_update, env, agents, ppo_optimizer(cfg), cfg,
+                                   experts=experts)
+        if config.env_devices > 1:
+            update = env_split.split_envs(
+                functools.partial(update, axis=env_split.ENV_AXIS),
+                mesh or env_split.run_mesh(1, config.env_devices), state_like)
+        return run_chunk(update, evaluate, policy_params, config.updates_per_chunk, state,
+                         nan_mean=("ja_bonus", "divergence"))
+
+    return Learner(config=config, env=base_env, agents=agents,
+                   init=functools.partial(init, experts=experts),
+                   chunk=chunk, evaluate=evaluate, policy_params=policy_params)

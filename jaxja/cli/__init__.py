@@ -1,0 +1,5 @@
+"""The `jaxja` command (`jaxja.cli.commands`)."""
+
+from jaxja.cli.commands import main
+
+__all__ = ["main"]

@@ -1,0 +1,244 @@
+"""A run directory on disk: creating it, locking it, reading its config, writing its files
+so that a crash, a full disk or a second process never damages what was written before.
+
+DIR/config.json, DIR/run.json (seeds), DIR/metrics.csv, DIR/checkpoints/, DIR/.lock (while a
+process trains in it: its pid and host).
+"""
+
+from __future__ import annotations
+
+import csv
+import errno
+import json
+import os
+import pathlib
+import shutil
+import socket
+import time
+import warnings
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any
+
+from jaxja.config import TrainConfig
+
+LOCK = ".lock"
+_HELD: set[pathlib.Path] = set()  # locks this process holds
+
+
+class RunDirError(RuntimeError):
+    """The run directory cannot be used as asked (with what to do instead)."""
+
+
+class DiskFullError(RunDirError):
+    pass
+
+
+# ----- writing ----------------------------------------------------------------------------------
+@contextmanager
+def writing(path: pathlib.Path, chunks_done: int | None = None,
+            run_dir: pathlib.Path | None = None) -> Iterator[None]:
+    """Turn a full disk while writing `path` into one clear DiskFullError (saying what is
+    intact when `chunks_done` is given)."""
+    try:
+        yield
+    except OSError as err:
+        if err.errno not in (errno.ENOSPC, errno.EDQUOT):
+            raise
+        kept = "" if chunks_done is None else (
+            f"; the run is intact up to chunk {chunks_done}: free some space and continue it "
+            f"with `jaxja train --out {run_dir or path.parent} --resume`")
+        raise DiskFullError(f"no space left on the device writing {path}{kept}") from err
+
+
+def replace_text(path: pathlib.Path, text: str) -> None:
+    """Write a whole file atomically: a crash leaves the old file or the new one."""
+    tmp = path.with_name(path.name + ".tmp")
+    with writing(path):
+        tmp.write_text(text)
+        os.replace(tmp, path)
+
+
+def append_rows(path: pathlib.Path, fields: list[str], rows: list[dict[str, Any]],
+                chunks_done: int) -> None:
+    """Append CSV rows (the header first on a new file); on a full disk nothing of them stays."""
+    new = not path.exists()
+    size = 0 if new else path.stat().st_size
+    try:
+        with writing(path, chunks_done), open(path, "a", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=fields)
+            if new:
+                w.writeheader()
+            w.writerows(rows)
+            f.flush()
+            os.fsync(f.fileno())
+    except DiskFullError:
+        with open(path, "r+b") as f:  # drop a half-written row
+            f.truncate(size)
+        raise
+
+
+def read_rows(path: pathlib.Path) -> tuple[list[str] | None, list[dict[str, str]]]:
+    """(header, complete rows) of a metrics.csv; a half-written last row is left out."""
+    if not path.exists():
+        return None, []
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        rows = [r for r in reader if None not in r.values() and None not in r]
+        return reader.fieldnames, rows
+
+
+def keep_rows_before(path: pathlib.Path, chunks_done: int) -> None:
+    """Drop the rows of chunks >= `chunks_done` (they are recomputed), atomically."""
+    fields, rows = read_rows(path)
+    if fields is None:
+        return
+    keep = [r for r in rows if r["chunk"].isdigit() and int(r["chunk"]) < chunks_done]
+    tmp = path.with_name(path.name + ".tmp")
+    with writing(path, chunks_done):
+        with open(tmp, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=fields)
+            w.writeheader()
+            w.writerows(keep)
+        os.replace(tmp, path)
+
+
+# ----- the config of a run ----------------------------------------------------------------------
+def read_json(path: pathlib.Path) -> dict[str, Any]:
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise RunDirError(f"{path} is missing: {path.parent} holds no complete run") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise RunDirError(f"{path} is not valid JSON ({err}); fix it by hand or start the run "
+                          "afresh with --overwrite") from None
+    if not isinstance(data, dict):
+        raise RunDirError(f"{path} must hold a JSON object, got {type(data).__name__}")
+    return data
+
+
+def read_config(run_dir: pathlib.Path) -> tuple[TrainConfig, int, int]:
+    """(config, num_seeds, first seed) of a run directory, validated; errors name the file,
+    the key and the value."""
+    path = run_dir / "config.json"
+    try:
+        config = TrainConfig.from_dict(read_json(path)).validate()
+    except (ValueError, TypeError, KeyError) as err:
+        raise RunDirError(f"{path}: {err}") from None
+    meta_path = run_dir / "run.json"
+    meta = read_json(meta_path)
+    for key in ("num_seeds", "seed"):
+        value = meta.get(key)
+        if not isinstance(value, int) or isinstance(value, bool) or value < (key == "num_seeds"):
+            raise RunDirError(f"{meta_path}: {key}={value!r} must be an integer >= "
+                              f"{int(key == 'num_seeds')}")
+    return config, meta["num_seeds"], meta["seed"]
+
+
+def write_config(run_dir: pathlib.Path, config: TrainConfig, num_seeds: int, seed: int,
+                 rows: list[dict[str, Any]] | None = None) -> None:
+    """config.json, and run.json: the seeds (and a sweep's rows, see `jaxja.run.runner.Run`)."""
+    replace_text(run_dir / "config.json", config.to_json())
+    meta = {"num_seeds": num_seeds, "seed": seed, **({"rows": rows} if rows else {})}
+    replace_text(run_dir / "run.json", json.dumps(meta))
+
+
+def default_rows(seed: int, num_seeds: int) -> list[dict[str, Any]]:
+    """A run's rows (the lanes of its vmapped program): one per seed, no settings of its own."""
+    return [{"seed": seed + s} for s in range(num_seeds)]
+
+
+def read_run_rows(run_dir: pathlib.Path) -> list[dict[str, Any]] | None:
+    """A sweep's rows from run.json (None for a plain run)."""
+    path = run_dir / "run.json"
+    rows = read_json(path).get("rows")
+    if rows is not None and not (isinstance(rows, list) and all(
+            isinstance(r, dict) and isinstance(r.get("seed"), int) for r in rows)):
+        raise RunDirError(f"{path}: rows must be a list of objects with an integer seed")
+    return rows
+
+
+# ----- creating and locking ---------------------------------------------------------------------
+def prepare(out: pathlib.Path, resume: bool, overwrite: bool) -> None:
+    """Check that `out` may be used (never touching a run another process holds); with
+    `overwrite`, empty it; create it."""
+    if resume:
+        if not (out / "config.json").exists():
+            raise RunDirError(f"--resume: {out} holds no run (config.json is missing)")
+        return
+    if out.exists() and any(out.iterdir()):
+        if not overwrite:
+            raise RunDirError(f"{out} exists and is not empty: pass --resume to continue the "
+                              "run in it or --overwrite to replace it")
+        check_unlocked(out)
+        shutil.rmtree(out)
+    with writing(out):
+        out.mkdir(parents=True, exist_ok=True)
+
+
+def _holder(path: pathlib.Path) -> dict[str, Any] | None:
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        return None
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        return {}  # a lock being written, or garbage: held by someone unknown
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _stale(path: pathlib.Path, holder: dict[str, Any]) -> bool:
+    """The lock's holder is a process of this host that is gone (or this process, from a run
+    it no longer holds)."""
+    if holder.get("host") != socket.gethostname() or not isinstance(holder.get("pid"), int):
+        return False
+    if holder["pid"] == os.getpid():
+        return path.resolve() not in _HELD
+    return not _alive(holder["pid"])
+
+
+def check_unlocked(run_dir: pathlib.Path) -> None:
+    path = run_dir / LOCK
+    holder = _holder(path)
+    if holder is not None and not _stale(path, holder):
+        raise RunDirError(
+            f"{run_dir} is in use by process {holder.get('pid', '?')} on host "
+            f"{holder.get('host', '?')} (since {holder.get('started', '?')}); wait for it to "
+            f"finish or stop it. If no such process runs, delete {path}")
+
+
+def acquire(run_dir: pathlib.Path) -> Callable[[], None]:
+    """Take the run directory's lock (a stale one is taken over with a warning); returns the
+    function that releases it."""
+    path = run_dir / LOCK
+    record = json.dumps({"pid": os.getpid(), "host": socket.gethostname(),
+                         "started": time.strftime("%Y-%m-%d %H:%M:%S")})
+    for _ in range(3):
+        try:
+            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            holder = _holder(path) or {}
+            check_unlocked(run_dir)  # raises unless the lock is stale
+            warnings.warn(f"taking over the stale lock {path} of process {holder.get('pid')} "
+                          "(it no longer runs)", stacklevel=2)
+            path.unlink(missing_ok=True)
+            continue
+        with os.fdopen(fd, "w") as f:
+            f.write(record)
+        _HELD.add(path.resolve())
+        return lambda: release(path)
+    raise RunDirError(f"could not take the lock {path}: other processes keep taking it")
+
+
+def release(path: pathlib.Path) -> None:
+    if path.resolve() in _HELD:
+        _HELD.discard(path.resolve())
+        path.unlink(missing_ok=True)

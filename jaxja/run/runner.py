@@ -1,0 +1,285 @@
+"""The runner: compiles one chunk of updates for all seeds (vmap) and drives it from Python,
+writing metrics, checkpoints and plots between chunks, and resuming interrupted runs.
+
+A run directory holds config.json, metrics.csv (one row per seed and evaluation point),
+checkpoints/ (orbax, the last two chunk ends) and curves.png; `jaxja.run.rundir` writes them so
+that a crash, a full disk, a signal or a second process never damages what is there.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import pathlib
+import signal
+import time
+from collections.abc import Callable
+from typing import Any
+
+import jax
+import numpy as np
+from tqdm.auto import tqdm
+
+from jaxja.algos.hparams import check_row_settings, hparams
+from jaxja.algos.hparams import stack as stack_hparams
+from jaxja.algos.methods import make_learner
+from jaxja.config import TrainConfig
+from jaxja.run import distributed, rundir
+from jaxja.run.checkpoints import Checkpoints
+from jaxja.run.devices import seed_devices, seed_sharding
+from jaxja.run.experts import load_experts
+from jaxja.run.interrupts import NoSignals, RunInterrupted, StopOnSignal
+from jaxja.run.plots import plot_runs, read_metrics
+from jaxja.run.rundir import RunDirError  # noqa: F401  (part of the runner's API)
+
+FIRST_COLUMNS = ("seed", "chunk", "env_steps", "eval_return", "train_return", "ja_bonus",
+                 "divergence", "entropy", "steps_per_s")
+
+
+class NonFiniteLossError(RuntimeError):
+    pass
+
+
+def seed_keys(seed: int, num_seeds: int) -> jax.Array:
+    """Seed s of a run uses PRNGKey(seed + s), whatever the number of seeds beside it."""
+    return jax.vmap(jax.random.PRNGKey)(seed + np.arange(num_seeds))
+
+
+class Run:
+    """A training run of `num_seeds` seeds in one compiled program.
+
+    `rows` (a sweep: `jaxja.run.sweep`) replaces the seeds by lanes of their own, each
+    {"seed": S, setting: value, ...} with settings among `jaxja.algos.hparams.traced_settings`.
+
+    With `resume`, the config and seeds are read from the directory (`config` is ignored).
+    Reading a finished run (evaluation, pictures, experts) is `jaxja.run.finished`. `devices`
+    (default: all local devices the seeds divide evenly over) splits the seed axis over a
+    device mesh (`jaxja.run.devices`). After `jaxja.run.distributed.initialize`, the mesh spans
+    every process's devices and only process 0 touches `out` (`jaxja.run.distributed`).
+    """
+
+    def __init__(self, config: TrainConfig | None, out: str | pathlib.Path, num_seeds: int = 1,
+                 seed: int = 0, resume: bool = False, overwrite: bool = False,
+                 progress: bool = True, tensorboard: bool = False,
+                 devices: int | None = None, rows: list[dict[str, Any]] | None = None):
+        self.out = pathlib.Path(out)
+        self.writer = distributed.is_writer()
+        num_seeds = len(rows) if rows else num_seeds
+        if num_seeds < 1:
+            raise ValueError(f"num_seeds={num_seeds}: must be >= 1")
+        if not resume:
+            config = config.validate()  # before touching the directory or compiling
+            for row in rows or ():
+                check_row_settings(config, {k: v for k, v in row.items() if k != "seed"})
+            seed_devices(num_seeds, devices, config.env_devices)
+        # Process 0 checks, reads and locks the directory; its errors reach every process.
+        found = distributed.on_writer(lambda: self._prepare(resume, overwrite))
+        self.release = getattr(self, "_release", lambda: None)
+        try:
+            if resume:
+                config, num_seeds, seed, rows = _parse_run(found)
+            self.rows = rows or rundir.default_rows(seed, num_seeds)
+            distributed.check_same_settings(dict(config=config.to_json(), rows=self.rows,
+                                                 out=str(self.out)))
+            self.num_devices = seed_devices(num_seeds, devices, config.env_devices)
+            # Every leaf of the state and the metrics has the seed axis first: split it.
+            self.sharding = seed_sharding(self.num_devices, config.env_devices)
+            if not resume and self.writer:
+                rundir.write_config(self.out, config, num_seeds, seed, rows)
+            self.config, self.num_seeds, self.seed = config, num_seeds, seed
+            self.progress = progress and distributed.is_writer()
+            experts = load_experts(config, config.make_env().num_agents)
+            self.learner = make_learner(config, self.sharding.mesh, experts)
+            self.checkpoints = Checkpoints(self.out) if distributed.is_writer() else None
+            self.tensorboard = None  # jaxja/run/logging_tb.py: RUN/tensorboard/seed_N/
+            if tensorboard and self.writer:
+                from jaxja.run.logging_tb import TensorBoardWriter
+
+                self.tensorboard = TensorBoardWriter(self.out, config.to_json(),
+                                                     range(seed, seed + num_seeds))
+        except BaseException:
+            self.release()
+            raise
+        self._init = jax.jit(jax.vmap(self.learner.init), out_shardings=self.sharding)
+        self._chunk = jax.jit(jax.vmap(self.learner.chunk), in_shardings=self.sharding,
+                              out_shardings=self.sharding)
+        # The continuous settings enter as inputs, one value per row (jaxja.algos.hparams).
+        self.hparams = distributed.to_global(row_hparams(config, self.rows), self.sharding)
+
+    def _prepare(self, resume: bool, overwrite: bool) -> str | None:
+        """Process 0: check `out`, lock it, and (resume) read its config and seeds as JSON."""
+        rundir.prepare(self.out, resume, overwrite)
+        found = None
+        if resume:
+            config, num_seeds, seed = rundir.read_config(self.out)
+            found = json.dumps({"config": json.loads(config.to_json()),
+                                "num_seeds": num_seeds, "seed": seed,
+                                "rows": rundir.read_run_rows(self.out)})
+        self._release = rundir.acquire(self.out)
+        return found
+
+    # ----- state ---------------------------------------------------------------------------
+    def initial_state(self, truncate: bool = True) -> tuple[Any, int]:
+        """(state, chunks done): fresh, or the latest good checkpoint of a resumed run; with
+        `truncate`, metrics.csv rows past it are dropped (they will be recomputed)."""
+        seeds = np.array([row["seed"] for row in self.rows])
+        keys = distributed.to_global(jax.vmap(jax.random.PRNGKey)(seeds), self.sharding)
+        like = jax.eval_shape(self._init, keys)
+        restored = None
+        if distributed.is_writer():
+            restored = self.checkpoints.restore_latest_good(like)
+        done = int(distributed.from_writer(np.int32(-1 if restored is None else restored[1])))
+        if done >= 0:
+            host = restored[0] if restored is not None else jax.tree.map(
+                lambda x: np.zeros(x.shape, x.dtype), like)
+            state = distributed.to_global(distributed.from_writer(host), self.sharding)
+        else:
+            state, done = self._init(keys), 0
+        if truncate and self.writer:
+            rundir.keep_rows_before(self.out / "metrics.csv", done)
+        return state, done
+
+    # ----- the loop ------------------------------------------------------------------------
+    def train(self, stop_after: int | None = None, handle_signals: bool = False,
+              on_chunk: Callable[[int], None] | None = None) -> Any:
+        """Run every remaining chunk (or `stop_after` more); returns the final state. With
+        `handle_signals` (the CLI), SIGINT and SIGTERM stop it cleanly (RunInterrupted).
+        `on_chunk(env_steps)` is called after each chunk is saved (a study's progress)."""
+        try:
+            with StopOnSignal() if handle_signals else NoSignals() as stop:
+                state = self._train(stop, stop_after, on_chunk or (lambda steps: None))
+            if self.writer:
+                self.plot()
+            return state
+        finally:
+            if self.tensorboard is not None:
+                self.tensorboard.close()
+            self.release()
+
+    def _train(self, stop: Any, stop_after: int | None,
+               on_chunk: Callable[[int], None]) -> Any:
+        state, done = self.initial_state()
+        total = self.config.num_chunks
+        todo = total if stop_after is None else min(total, done + stop_after)
+        bar = tqdm(total=total * self.config.steps_per_chunk, initial=done *
+                   self.config.steps_per_chunk, unit="step", disable=not self.progress,
+                   desc=f"{self.config.method} {self.config.env}", dynamic_ncols=True)
+        step = self._compile(stop, state, done, bar) if done < todo else None
+        host = None
+        for chunk in range(done, todo):
+            t0 = time.perf_counter()
+            out = stop.call(lambda s=state: self._step_and_fetch(step, s, self.hparams))
+            if out is None:
+                raise self._interrupted(stop, chunk, busy=True)
+            new_state, host, metrics = out
+            seconds = time.perf_counter() - t0
+            self._check_finite(metrics, chunk)
+            state = new_state
+            steps_per_s = self.config.steps_per_chunk * self.num_seeds / seconds
+            if self.writer:
+                self._save_chunk(chunk, host, metrics, steps_per_s)
+            bar.update(self.config.steps_per_chunk)
+            on_chunk(self.config.steps_per_chunk)
+            bar.set_postfix(eval_return=f"{np.mean(metrics['eval_return']):.2f}",
+                            steps_per_s=f"{steps_per_s:,.0f}")
+            if stop.signum is not None and chunk + 1 < todo:
+                raise self._interrupted(stop, chunk + 1, busy=False)
+        bar.close()
+        return host if host is not None else distributed.to_host(state)
+
+    @staticmethod
+    def _step_and_fetch(step: Any, state: Any,
+                        hp: Any) -> tuple[Any, Any, dict[str, np.ndarray]]:
+        """One chunk: (the new state on the devices, its host copy, the metrics on host)."""
+        new_state, metrics = step(state, hp)
+        host, metrics = distributed.to_host((new_state, metrics))
+        return new_state, host, metrics
+
+    def _save_chunk(self, chunk: int, state: Any, metrics: dict[str, np.ndarray],
+                    steps_per_s: float) -> None:
+        self._write_metrics(chunk, metrics, steps_per_s)
+        if self.tensorboard is not None:
+            self.tensorboard.write(chunk, {**metrics, "steps_per_s": np.full(
+                self.num_seeds, round(steps_per_s, 1))})
+        with rundir.writing(self.checkpoints.dir / str(chunk + 1), chunk, self.out):
+            self.checkpoints.save(chunk + 1, state)
+
+    def _compile(self, stop: Any, state: Any, done: int, bar: Any) -> Any:
+        t0 = time.perf_counter()
+        step = stop.call(lambda: self._chunk.lower(state, self.hparams).compile())
+        if step is None:
+            raise self._interrupted(stop, done, busy=True)
+        self.compile_seconds = time.perf_counter() - t0
+        if distributed.is_writer():
+            bar.write(f"compiled one chunk ({self.config.updates_per_chunk} updates + "
+                      f"evaluation) for {self.num_seeds} seed(s) in {self.compile_seconds:.1f} s"
+                      + (f", seeds split over {self.num_devices} devices"
+                         if self.num_devices > 1 else "")
+                      + (f", each seed's envs over {self.config.env_devices} devices"
+                         if self.config.env_devices > 1 else ""))
+        return step
+
+    def _interrupted(self, stop: Any, chunks_done: int, busy: bool) -> RunInterrupted:
+        name = signal.Signals(stop.signum).name
+        return RunInterrupted(
+            f"stopped by {name}: {self.out} holds chunks 0..{chunks_done - 1} of "
+            f"{self.config.num_chunks}; continue with `jaxja train --out {self.out} --resume`",
+            stop.signum, busy)
+
+    def _check_finite(self, metrics: dict[str, np.ndarray], chunk: int) -> None:
+        kept = (f"the run stopped and its last good checkpoint is chunk {chunk} in "
+                f"{self.out / 'checkpoints'}")
+        bad = np.asarray(metrics.get("first_nonfinite_reward_update", -1))
+        if (bad >= 0).any():
+            seed = int(np.argmax(bad >= 0))
+            raise NonFiniteLossError(
+                f"the environment {self.config.env} returned a non-finite reward at update "
+                f"{int(bad.flat[seed])} (seed {self.rows[seed]['seed']}, chunk {chunk}); "
+                f"{kept}")
+        bad = np.asarray(metrics["first_nonfinite_update"])
+        if (bad >= 0).any():
+            seed = int(np.argmax(bad >= 0))
+            raise NonFiniteLossError(
+                f"non-finite loss at update {int(bad[seed])} (seed "
+                f"{self.rows[seed]['seed']}, chunk {chunk}); {kept}")
+
+    def _write_metrics(self, chunk: int, metrics: dict[str, np.ndarray],
+                       steps_per_s: float) -> None:
+        names = [k for k in FIRST_COLUMNS if k in metrics or k in ("seed", "chunk",
+                                                                   "steps_per_s")]
+        names += sorted(k for k in metrics if k not in names)
+        rows = []
+        settings = [k for k in self.rows[0] if k != "seed"]  # a sweep's columns
+        names[1:1] = settings
+        for s in range(self.num_seeds):
+            row = {k: _scalar(metrics[k][s]) for k in metrics}
+            row.update(self.rows[s], chunk=chunk, steps_per_s=round(steps_per_s, 1))
+            rows.append(row)
+        rundir.append_rows(self.out / "metrics.csv", names, rows, chunk)
+
+    def plot(self) -> pathlib.Path:
+        path = self.out / "curves.png"
+        rows = read_metrics(self.out / "metrics.csv")
+        with rundir.writing(path):
+            plot_runs({self.config.method: rows}, path,
+                      title=f"{self.config.env}: {self.num_seeds} seed(s)")
+        return path
+
+
+def _parse_run(found: str) -> tuple[TrainConfig, int, int, list[dict[str, Any]] | None]:
+    data = json.loads(found)
+    return (TrainConfig.from_dict(data["config"]).validate(), data["num_seeds"], data["seed"],
+            data["rows"])
+
+
+def row_hparams(config: TrainConfig, rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
+    """The traced settings of every row [rows]: the config's, with the row's own on top."""
+    return stack_hparams([hparams(config.replace(**{k: v for k, v in row.items()
+                                                    if k != "seed"})) for row in rows])
+
+
+def _scalar(x: Any) -> float | int:
+    x = np.asarray(x).item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return float("nan")
+    return round(x, 6) if isinstance(x, float) else x
