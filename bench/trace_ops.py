@@ -60,7 +60,7 @@ def maddpg_step(name: str, _method: str):
     collect = jax.jit(functools.partial(maddpg.collect_and_store, nets,
                                         training_env(learner.env), learner.config))
     state = jax.jit(learner.init)(jax.random.PRNGKey(0))
-    while int(state.buffer.size) < cfg.maddpg_batch_size:
+    while int(state.buffer.size) < cfg.maddpg.batch_size:
         state, _ = collect(state)
     step = jax.jit(lambda st, buf, key: maddpg.train_step(nets, learner.config, st, buf, key))
     return step, (state._replace(buffer=None), state.buffer, jax.random.PRNGKey(1))

@@ -311,7 +311,7 @@ def work_maddpg(name: str, quick: bool, repeats: int) -> dict:
     t0 = time.perf_counter()
     state = block(compiled(state)[0])
     first = time.perf_counter() - t0
-    while int(state.buffer.size) < cfg.maddpg_batch_size:
+    while int(state.buffer.size) < cfg.maddpg.batch_size:
         state = block(compiled(state)[0])
     _, _, times = time_calls(lambda s: compiled(s)[0], state, repeats)
     params = learner.policy_params(state)

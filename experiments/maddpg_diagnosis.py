@@ -22,7 +22,6 @@ import numpy as np
 from jaxja.agents.feedforward import CentralCritic
 from jaxja.agents.io import agent_major
 from jaxja.agents.networks import scalar_inputs
-from jaxja.algos.maddpg import critic_net
 from jaxja.run.finished import load_run, seed_params
 
 ARROWS = ">v<^"
@@ -60,7 +59,7 @@ def critic_values(agents, critic_params, actor_params, obs, config):
     """Q_i(s, a_i = each action, the others' greedy actions) [A, n_actions, N], and the
     greedy actions [A, N], on observations [N, A, ...], by the critics of TrainConfig `config`."""
     cfg = agents.cfg
-    critic = CentralCritic(critic_net(config), per_action=config.maddpg_critic == "per_action")
+    critic = CentralCritic(config.net, per_action=config.maddpg.critic == "per_action")
     _, greedy, _ = agents.act_greedy(actor_params, (), agent_major(obs), None)  # [A, N]
     scal = scalar_inputs(obs, cfg)
 

@@ -97,9 +97,14 @@ class Discrete(Space):
         self.dtype = np.dtype(dtype)
 
     def contains(self, x: Any) -> jax.Array:
-        if not self._matches(x):
+        """Whether `x` has the space's shape, an integer dtype (any width, as `step` takes and
+        as Gymnasium's Discrete accepts: NumPy's default int64 included) and values in 0..n-1."""
+        dtype = x.dtype if hasattr(x, "dtype") else np.asarray(x).dtype
+        if tuple(np.shape(x)) != self.shape or not np.issubdtype(dtype, np.integer):
             return jnp.bool_(False)
-        x = jnp.asarray(x)
+        if not isinstance(x, jax.Array):  # host values: compared at their own width
+            x = np.asarray(x)
+            return jnp.bool_(bool(np.all((x >= 0) & (x < self.n))))
         return jnp.all((x >= 0) & (x < self.n))
 
     def sample(self, key: jax.Array) -> jax.Array:

@@ -15,12 +15,15 @@ import jax
 import numpy as np
 
 from jaxja.config import TrainConfig
+from jaxja.config.maddpg import FIELDS as MADDPG_FIELDS
+from jaxja.config.maddpg import PREFIX
 
 # The settings each learner reads as traced values (everything else shapes the program).
 PPO_SETTINGS = ("lr", "gamma", "gae_lambda", "clip_eps", "vf_coef", "ent_coef",
                 "max_grad_norm", "beta_max", "beta_warmup_steps")
+# MADDPG's by their flat names (maddpg_<field>: config.maddpg.<field>), as flags and sweeps
 MADDPG_SETTINGS = ("maddpg_lr", "max_grad_norm", "gamma", "maddpg_tau",
-                   "maddpg_gumbel_temperature", "maddpg_ent_coef")
+                   "maddpg_gumbel_temperature")
 
 HParams = dict[str, jax.Array]
 
@@ -32,11 +35,18 @@ def traced_settings(method: str) -> tuple[str, ...]:
 def hparams(config: TrainConfig, rows: int | None = None) -> dict[str, np.ndarray]:
     """The traced settings of `config` as float32 (shape [rows] with `rows`). 'attention' is
     'ja' without the bonus: its beta_max is 0 here, so both compile the same program."""
-    values = {k: getattr(config, k) for k in traced_settings(config.method)}
+    values = {k: get_setting(config, k) for k in traced_settings(config.method)}
     if config.method != "ja" and "beta_max" in values:
         values["beta_max"] = 0.0
     shape = () if rows is None else (rows,)
     return {k: np.full(shape, v, np.float32) for k, v in values.items()}
+
+
+def get_setting(config: TrainConfig, name: str) -> Any:
+    """A setting by its flat name: maddpg_<field> reads config.maddpg.<field>."""
+    if name.startswith(PREFIX) and name[len(PREFIX):] in MADDPG_FIELDS:
+        return getattr(config.maddpg, name[len(PREFIX):])
+    return getattr(config, name)
 
 
 def stack(rows: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
@@ -47,9 +57,13 @@ def stack(rows: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
 def with_hparams(config: TrainConfig, hp: HParams | None) -> TrainConfig:
     """The config a learner's chunk reads: the traced values in place of its numbers (no
     validation: they are tracers); `hp=None` keeps its own numbers as constants."""
-    out = copy.copy(config)
+    out, maddpg = copy.copy(config), copy.copy(config.maddpg)
     for k, v in (hp or {}).items():
-        object.__setattr__(out, k, v)
+        if k.startswith(PREFIX) and k[len(PREFIX):] in MADDPG_FIELDS:
+            object.__setattr__(maddpg, k[len(PREFIX):], v)
+        else:
+            object.__setattr__(out, k, v)
+    object.__setattr__(out, "maddpg", maddpg)
     return out
 
 

@@ -20,14 +20,8 @@
   itself, max over its own next actions of Q'_i, as Q-learning) and a the buffer's one-hot
   actions.
   Time-outs bootstrap from their final observation (stored as s'); terminations do not.
-  With `maddpg_advantage_alpha` > 0 (per-action critics), y_i less alpha (max_k Q'_i(s, k) -
-  Q'_i(s, a_i)): advantage learning (Bellemare et al., 2016), wider action gaps.
-  With `maddpg_n_step` n > 1, r_i is the replay's n-step return sum_k gamma^k r_i,k (cut at
-  the episode's end, uncorrected for the exploring actions in it), s' the window's last next
-  observation and gamma becomes gamma^steps (`replay.sample_n_step`).
   Actor loss: -Q_i(s, a_1..a_i(relaxed)..a_A) + 1e-3 mean(logits^2) (openai/maddpg's logit
-  regulariser) - maddpg_ent_coef * H(pi_i) (0 by default, as openai/maddpg), the other
-  agents' actions from the buffer, with the critic just updated. With
+  regulariser), the other agents' actions from the buffer, with the critic just updated. With
   `maddpg_actor_objective="expected"` (per-action critics) the relaxed action is pi_i itself,
   so the first term is -sum_k pi_i(k) q_ik.
 * Targets: Polyak averaging after every gradient step, target <- (1 - tau) target + tau online.
@@ -40,7 +34,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 from typing import Any, NamedTuple
 
@@ -57,7 +50,6 @@ from jaxja.algos.evaluation import epsilon_greedy, make_evaluate
 from jaxja.algos.hparams import HParams, with_hparams
 from jaxja.algos.learner import Learner, Metrics, make_optimizer, run_chunk, training_env
 from jaxja.config import TrainConfig
-from jaxja.config.net import NetConfig
 
 LOGIT_REG = 1e-3  # openai/maddpg: p_loss = -mean(q) + 1e-3 * mean(square(logits))
 
@@ -77,20 +69,9 @@ def gumbel_softmax(key: jax.Array, logits: jax.Array, temperature: float,
 
 def critic_targets(rewards: jax.Array, terminated: jax.Array, next_q: jax.Array,
                    discount: float | jax.Array) -> jax.Array:
-    """y = r + discount * (1 - terminated) * Q'(s', a'); terminated and discount (gamma, or
-    gamma^steps of n-step returns) broadcast over agents."""
+    """y = r + discount * (1 - terminated) * Q'(s', a'); terminated and discount (gamma)
+    broadcast over agents."""
     return rewards + discount * (1.0 - terminated.astype(rewards.dtype)) * next_q
-
-
-def advantage_learning(y: jax.Array, values: jax.Array, actions: jax.Array,
-                       alpha: float) -> jax.Array:
-    """Bellemare et al. (2016)'s advantage-learning targets: y - alpha (max_k Q'(s, k) -
-    Q'(s, a)), with `values` [..., n] the target critic's value of each own action on s and
-    `actions` [..., n] the one-hot action taken. Its fixed point keeps the best action's value
-    and widens every gap 1 / (1 - alpha) times: under Meetup's shaping a wasted step costs
-    only (1 - gamma) V, within the critics' error."""
-    gap = values.max(-1) - (values * actions).sum(-1)
-    return y - alpha * gap
 
 
 def polyak(target: Any, online: Any, tau: float) -> Any:
@@ -129,17 +110,7 @@ class Nets(NamedTuple):
 
 def gradient_steps_per_update(config: TrainConfig) -> int:
     """One gradient step every `maddpg_train_every` env steps, at least one per update."""
-    return max(1, config.steps_per_update // config.maddpg_train_every)
-
-
-def stored_done(config: TrainConfig, done: jax.Array) -> jax.Array | None:
-    """The `done` [N] the buffer keeps: only n-step returns need it."""
-    return None if config.maddpg_n_step == 1 else done
-
-
-def min_buffer_size(config: TrainConfig) -> int:
-    """The slots written before gradient steps start: a batch, and one n-step window."""
-    return max(config.maddpg_batch_size, (config.maddpg_n_step - 1) * config.num_envs + 1)
+    return max(1, config.steps_per_update // config.maddpg.train_every)
 
 
 def actor_logits(nets: Nets, params: Any, obs_a: Any) -> jax.Array:
@@ -171,9 +142,8 @@ def init_state(nets: Nets, env: Any, config: TrainConfig, key: jax.Array) -> MAD
         obs.position, obs.direction, jnp.arange(A))
     example = replay.make_transitions(
         obs, jnp.zeros((N, A), jnp.int32), jnp.zeros((N, A)),
-        {"final_obs": obs, "terminated": jnp.zeros((N,), bool)},
-        stored_done(config, jnp.zeros((N,), bool)))
-    capacity = config.maddpg_buffer_episodes * env.max_steps
+        {"final_obs": obs, "terminated": jnp.zeros((N,), bool)})
+    capacity = config.maddpg.buffer_episodes * env.max_steps
     buffer = replay.init(capacity, jax.tree.map(lambda x: x[0], example))
     return MADDPGState(
         actor_params=actor_params, critic_params=critic_params,
@@ -190,10 +160,10 @@ def explore(key: jax.Array, logits: jax.Array, config: TrainConfig) -> jax.Array
     of softmax(logits)), or with `maddpg_exploration="epsilon_greedy"` the argmax, replaced
     by a uniform action with probability `maddpg_epsilon` (the replay then holds the states
     the greedy policy reaches, where it may stall)."""
-    if config.maddpg_exploration == "epsilon_greedy":
+    if config.maddpg.exploration == "epsilon_greedy":
         return epsilon_greedy(key, jnp.argmax(logits, -1), logits.shape[-1],
-                              config.maddpg_epsilon)
-    sample = gumbel_softmax(key, logits, config.maddpg_gumbel_temperature)
+                              config.maddpg.epsilon)
+    sample = gumbel_softmax(key, logits, config.maddpg.gumbel_temperature)
     return jnp.argmax(sample, -1).astype(jnp.int32)
 
 
@@ -206,7 +176,7 @@ def act(nets: Nets, env: Any, config: TrainConfig, st: MADDPGState, _: Any = Non
     actions = explore(k_act, logits, config)
     obs, env_state, reward, done, info = jax.vmap(env.step)(
         jax.random.split(k_env, N), st.env_state, actions.T)
-    trans = replay.make_transitions(st.obs, actions.T, reward, info, stored_done(config, done))
+    trans = replay.make_transitions(st.obs, actions.T, reward, info)
     ep = info["episode"]
     out = (trans, (ep["returns"].sum(-1) * done).sum(), done.sum(), entropy(logits).mean())
     return st._replace(env_state=env_state, obs=obs, key=key), out
@@ -242,16 +212,16 @@ def own_action(key: jax.Array, logits: jax.Array, config: TrainConfig) -> jax.Ar
     A per-action critic is linear in it (Q_i = sum_k a_i[k] q_ik), so the probabilities give
     the policy's exact mean value, sum_k pi_k q_ik: every action's value reaches the actor at
     every step, without sampling noise."""
-    if config.maddpg_actor_objective == "expected":
+    if config.maddpg.actor_objective == "expected":
         return jax.nn.softmax(logits, -1)
-    return gumbel_softmax(key, logits, config.maddpg_gumbel_temperature)
+    return gumbel_softmax(key, logits, config.maddpg.gumbel_temperature)
 
 
 def actor_loss(nets: Nets, config: TrainConfig, params: Any, critic_params: Any,
                i: jax.Array, key: jax.Array, image: jax.Array, scalars: jax.Array,
                actions: jax.Array, obs: Any) -> jax.Array:
     """Agent i's loss: its relaxed action (`own_action`) replaces its buffer action in its
-    critic; less `maddpg_ent_coef` times its policy's entropy."""
+    critic."""
     num_agents = actions.shape[1]
     logits = nets.agents.model.apply(params, image, scalars[:, i], obs.position[:, i],
                                      obs.direction[:, i])
@@ -260,23 +230,22 @@ def actor_loss(nets: Nets, config: TrainConfig, params: Any, critic_params: Any,
     q = nets.critic.apply(critic_params, image, scalars,
                           jnp.where(mine, relaxed[:, None], actions), obs.position,
                           obs.direction, i)
-    return (-q.mean() + LOGIT_REG * jnp.mean(logits ** 2)
-            - config.maddpg_ent_coef * entropy(logits).mean())
+    return -q.mean() + LOGIT_REG * jnp.mean(logits ** 2)
 
 
 def target_actions(key: jax.Array, logits: jax.Array, config: TrainConfig) -> jax.Array:
     """The target actors' one-hot next actions: a hard Gumbel-softmax sample, or the argmax
     (`maddpg_target_actions="greedy"`: the critics then value the greedy policy, which is the
     one evaluated; with samples, an action that stalls the greedy actor costs one step)."""
-    if config.maddpg_target_actions in ("greedy", "critic_max"):
+    if config.maddpg.target_actions in ("greedy", "critic_max"):
         return jax.nn.one_hot(jnp.argmax(logits, -1), logits.shape[-1], dtype=logits.dtype)
-    return gumbel_softmax(key, logits, config.maddpg_gumbel_temperature)
+    return gumbel_softmax(key, logits, config.maddpg.gumbel_temperature)
 
 
 def targets_of(nets: Nets, config: TrainConfig, st: MADDPGState, batch: replay.Transition,
                discount: jax.Array, key: jax.Array) -> jax.Array:
     """y [A, B] from the target actors' actions on s' (`target_actions`) and the target
-    critics; `discount` [B] is gamma, or gamma^steps of the batch's n-step returns."""
+    critics; `discount` [B] is gamma."""
     nxt = batch.next_obs
     next_image, next_scal = nxt.image, scalar_inputs(nxt, nets.agents.cfg)  # [B, A, F]
     next_logits = nets.agents.logits(st.target_actor_params, next_image,
@@ -284,18 +253,11 @@ def targets_of(nets: Nets, config: TrainConfig, st: MADDPGState, batch: replay.T
                                      nxt.direction.swapaxes(0, 1))  # [A, B, n]
     next_actions = target_actions(key, next_logits, config)
     # critic_max: the own next action is the target critic's best (its input ignores it)
-    best = config.maddpg_target_actions == "critic_max"
+    best = config.maddpg.target_actions == "critic_max"
     next_q = critic_q(nets, st.target_critic_params, next_image, next_scal,
                       next_actions.swapaxes(0, 1), nxt, all_values=best)
     next_q = next_q.max(-1) if best else next_q
-    y = critic_targets(batch.rewards.T, batch.terminated[None], next_q, discount[None])
-    if config.maddpg_advantage_alpha == 0:
-        return y
-    taken = jax.nn.one_hot(batch.actions, config.net.num_actions)  # [B, A, n]
-    values = critic_q(nets, st.target_critic_params, batch.obs.image,
-                      scalar_inputs(batch.obs, nets.agents.cfg), taken, batch.obs,
-                      all_values=True)  # [A, B, n]
-    return advantage_learning(y, values, taken.swapaxes(0, 1), config.maddpg_advantage_alpha)
+    return critic_targets(batch.rewards.T, batch.terminated[None], next_q, discount[None])
 
 
 def apply_grads(tx: optax.GradientTransformation, params: Any, grads: Any,
@@ -309,9 +271,9 @@ def train_step(nets: Nets, config: TrainConfig, st: MADDPGState, buffer: replay.
                key: jax.Array) -> tuple[MADDPGState, Metrics]:
     """Sample a batch; every critic, then every actor (with the critics just updated); Polyak."""
     k_sample, k_next, k_actor = jax.random.split(key, 3)
-    batch, discount = replay.sample_n_step(buffer, k_sample, config.maddpg_batch_size,
-                                           config.maddpg_n_step, config.num_envs, config.gamma)
-    A, tau = st.obs.direction.shape[1], config.maddpg_tau
+    batch = replay.sample(buffer, k_sample, config.maddpg.batch_size)
+    discount = jnp.full((config.maddpg.batch_size,), config.gamma, jnp.float32)
+    A, tau = st.obs.direction.shape[1], config.maddpg.tau
     image, scal = batch.obs.image, scalar_inputs(batch.obs, nets.agents.cfg)  # [B, A, F]
     actions = jax.nn.one_hot(batch.actions, config.net.num_actions)  # [B, A, n]
     y = targets_of(nets, config, st, batch, discount, k_next)
@@ -342,7 +304,7 @@ def maddpg_update(nets: Nets, env: Any, config: TrainConfig, state: MADDPGState,
     batch: their metrics are NaN)."""
     state, roll = collect_and_store(nets, env, config, state)
     buffer = state.buffer
-    ready = buffer.size >= min_buffer_size(config)
+    ready = buffer.size >= config.maddpg.batch_size
     nan_metrics = {k: jnp.float32(jnp.nan) for k in _LOSSES}
 
     def grad_step(st, key):
@@ -360,19 +322,11 @@ def maddpg_update(nets: Nets, env: Any, config: TrainConfig, state: MADDPGState,
     return state._replace(updates=state.updates + 1), metrics
 
 
-def critic_net(cfg: TrainConfig) -> NetConfig:
-    """The critics' NetConfig: the actors' with the image embedding and fc layers
-    `maddpg_critic_scale` times as wide (a critic reads all the agents through one embedding)."""
-    k, net = cfg.maddpg_critic_scale, cfg.net
-    return dataclasses.replace(net, head_dim=net.head_dim * k,
-                               fc_sizes=tuple(size * k for size in net.fc_sizes))
-
-
 def make_nets(cfg: TrainConfig, agents: FeedForwardAgents) -> Nets:
     """The actors `agents`, the critics and the optimiser of `cfg` (its learning rate may be
     traced: `with_hparams`)."""
-    critic = CentralCritic(critic_net(cfg), per_action=cfg.maddpg_critic == "per_action")
-    return Nets(agents, critic, make_optimizer(cfg.maddpg_lr, cfg.max_grad_norm))
+    critic = CentralCritic(cfg.net, per_action=cfg.maddpg.critic == "per_action")
+    return Nets(agents, critic, make_optimizer(cfg.maddpg.lr, cfg.max_grad_norm))
 
 
 def make_maddpg(config: TrainConfig) -> Learner:

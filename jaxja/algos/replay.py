@@ -29,9 +29,6 @@ class Transition(NamedTuple):
     rewards: jax.Array  # float32[..., A]
     next_obs: StoredObs  # the true next observation (the final one where the episode ended)
     terminated: jax.Array  # bool[...]: no bootstrap (time-outs are not terminations)
-    # bool[...]: the episode ended here (terminated or timed out); stored only for n-step
-    # returns (None otherwise, so one-step buffers and their checkpoints stay as they were)
-    done: jax.Array | None = None
 
 
 class Buffer(NamedTuple):
@@ -48,18 +45,16 @@ def compress(obs: Any) -> StoredObs:
                      extra=jnp.asarray(obs.extra, jnp.float32))
 
 
-def make_transitions(obs: Any, actions: jax.Array, rewards: jax.Array, info: dict,
-                     done: jax.Array | None = None) -> Transition:
+def make_transitions(obs: Any, actions: jax.Array, rewards: jax.Array,
+                     info: dict) -> Transition:
     """Transitions of a (vectorised) AutoReset step: obs [N, A, ...] before it, actions and
     rewards [N, A]. The next observation is `info["final_obs"]`, the one the step reached (it
     differs from the returned observation only where an episode ended and was reset), so a
-    time-out bootstraps from its final observation; `terminated` stops the bootstrap. `done`
-    [N] (the step ended the episode) is kept for n-step returns."""
+    time-out bootstraps from its final observation; `terminated` stops the bootstrap."""
     return Transition(obs=compress(obs), actions=jnp.asarray(actions, jnp.uint8),
                       rewards=jnp.asarray(rewards, jnp.float32),
                       next_obs=compress(info["final_obs"]),
-                      terminated=jnp.asarray(info["terminated"], bool),
-                      done=None if done is None else jnp.asarray(done, bool))
+                      terminated=jnp.asarray(info["terminated"], bool))
 
 
 def init(capacity: int, example: Transition) -> Buffer:
@@ -93,38 +88,3 @@ def sample(buffer: Buffer, key: jax.Array, batch_size: int) -> Transition:
     (slot 0 while the buffer is empty)."""
     idx = jax.random.randint(key, (batch_size,), 0, jnp.maximum(buffer.size, 1))
     return jax.tree.map(lambda x: x[idx], buffer.data)
-
-
-def sample_n_step(buffer: Buffer, key: jax.Array, batch_size: int, n: int, stride: int,
-                  gamma: float) -> tuple[Transition, jax.Array]:
-    """`batch_size` n-step transitions and their discounts [B], drawn uniformly from the
-    written slots whose next n - 1 steps are written too.
-
-    The writes are time-major rows of `stride` envs, so slot j + k * stride (mod capacity) is
-    the same env k steps later. A transition's rewards become sum_k gamma^k r_k over the
-    window, cut after the step that ends the episode; its next observation and `terminated`
-    are that last step's, and the discount is gamma^(steps summed): so the target
-    y = rewards + discount * (1 - terminated) * Q'(next_obs) is the uncorrected n-step return
-    of the replay's own actions. With n = 1 this is `sample` (discount gamma)."""
-    if n == 1:
-        return sample(buffer, key, batch_size), jnp.full((batch_size,), gamma, jnp.float32)
-    cap, span = capacity(buffer), (n - 1) * stride
-    # age 0 is the newest slot; a window starting at age a ends at age a - span >= 0
-    age = jax.random.randint(key, (batch_size,), span, jnp.maximum(buffer.size, span + 1))
-    start = (buffer.ptr - 1 - age) % cap
-    window = (start[:, None] + stride * jnp.arange(n)) % cap  # [B, n]
-    done = buffer.data.done[window]
-    # alive[:, k]: no episode ended before step k of the window
-    alive = jnp.cumprod(jnp.concatenate(
-        [jnp.ones_like(done[:, :1]), ~done[:, :-1]], axis=1), axis=1).astype(jnp.float32)
-    rewards = buffer.data.rewards[window]  # [B, n, A]
-    disc = gamma ** jnp.arange(n, dtype=jnp.float32)
-    returns = (rewards * (alive * disc)[..., None]).sum(1)
-    steps = alive.sum(1).astype(jnp.int32)  # the window's steps up to the first end
-    last = jnp.take_along_axis(window, (steps - 1)[:, None], axis=1)[:, 0]
-    data = buffer.data
-    batch = Transition(obs=jax.tree.map(lambda x: x[start], data.obs),
-                       actions=data.actions[start], rewards=returns,
-                       next_obs=jax.tree.map(lambda x: x[last], data.next_obs),
-                       terminated=data.terminated[last], done=data.done[last])
-    return batch, gamma ** steps.astype(jnp.float32)

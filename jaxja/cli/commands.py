@@ -20,6 +20,8 @@ from typing import Any
 
 from jaxja.config import METHODS, PRESETS, TrainConfig, describe, preset, preset_settings
 from jaxja.config.flags import add_flags, given
+from jaxja.config.maddpg import PREFIX as MADDPG_PREFIX
+from jaxja.config.maddpg import MaddpgConfig
 from jaxja.config.net import NetConfig
 from jaxja.run.distributed import is_writer as run_writes
 from jaxja.run.interrupts import RunInterrupted
@@ -41,13 +43,14 @@ trained one after another. Values are comma-separated (';' for a tuple such as f
 """
 
 # TrainConfig fields with flags of their own shape (--env, --method, --env-arg) or none.
-_NOT_FLAGS = ("env", "method", "env_overrides", "net")
+_NOT_FLAGS = ("env", "method", "env_overrides", "net", "maddpg")
 
 
 def _preset_values(net: bool) -> dict[str, dict[str, Any]]:
     """preset -> field -> value, for the help texts."""
     if not net:
-        return {name: {k: v for k, v in p.items() if k != "net"} for name, p in PRESETS.items()}
+        return {name: {k: v for k, v in p.items() if k not in ("net", "maddpg")}
+                for name, p in PRESETS.items()}
     return {name: dataclasses.asdict(p["net"]) for name, p in PRESETS.items() if "net" in p}
 
 
@@ -137,6 +140,7 @@ def _add_run_flags(p: argparse.ArgumentParser, what: str) -> None:
     p.add_argument("--no-progress", action="store_true")
     add_flags(p, TrainConfig, skip=_NOT_FLAGS, preset_values=_preset_values(net=False))
     add_flags(p, NetConfig, preset_values=_preset_values(net=True))
+    add_flags(p, MaddpgConfig, prefix=MADDPG_PREFIX)
 
 
 def _add_process_flags(p: argparse.ArgumentParser) -> None:
@@ -207,7 +211,8 @@ def _train_config(args: argparse.Namespace) -> TrainConfig:
     net = dataclasses.replace(base.get("net", NetConfig()),
                               **given(args, [f.name for f in dataclasses.fields(NetConfig)]))
     train = given(args, [f.name for f in dataclasses.fields(TrainConfig)
-                         if f.name not in _NOT_FLAGS])
+                         if f.name not in _NOT_FLAGS]
+                  + [MADDPG_PREFIX + f.name for f in dataclasses.fields(MaddpgConfig)])
     if train.get("experts"):  # the run directory is recorded as an absolute path
         train["experts"] = str(pathlib.Path(train["experts"]).resolve())
     return preset(args.preset, env=args.env, method=args.method, env_overrides=env_overrides,

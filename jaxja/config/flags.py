@@ -67,8 +67,10 @@ def flag_name(field: str) -> str:
 
 
 def add_flags(parser: argparse.ArgumentParser, cls: type, skip: Collection[str] = (),
-              preset_values: Mapping[str, Mapping[str, Any]] | None = None) -> list[str]:
-    """Add a flag for every field of dataclass `cls` not in `skip`; returns the field names.
+              preset_values: Mapping[str, Mapping[str, Any]] | None = None,
+              prefix: str = "") -> list[str]:
+    """Add a flag for every field of dataclass `cls` not in `skip`; returns the flags' names
+    (`prefix` + field: a nested dataclass's fields, such as maddpg_lr for MaddpgConfig.lr).
     `preset_values` (preset -> field -> value) adds each preset's own value to the help."""
     hints = typing.get_type_hints(cls)
     names = []
@@ -86,9 +88,10 @@ def add_flags(parser: argparse.ArgumentParser, cls: type, skip: Collection[str] 
         for name, values in (preset_values or {}).items():
             if f.name in values and values[f.name] != f.default:
                 text += f"; preset {name}: {_show(values[f.name])}"
-        group.add_argument(flag_name(f.name), dest=f.name, type=parser_for(hints[f.name]),
-                           default=None, metavar=f.name.upper(), help=text + ")")
-        names.append(f.name)
+        name = prefix + f.name
+        group.add_argument(flag_name(name), dest=name, type=parser_for(hints[f.name]),
+                           default=None, metavar=name.upper(), help=text + ")")
+        names.append(name)
     return names
 
 

@@ -81,7 +81,7 @@ def describe(config: TrainConfig) -> str:
                                      if getattr(net, n)] + [f"position/{net.position_scale}"]
     return (f"training {config.env} ({settings}; * = override) with {config.method}, "
             f"{config.total_steps:,} steps, {config.num_envs} envs x {config.rollout_len}, "
-            f"lr {config.maddpg_lr if config.method == 'maddpg' else config.lr:g}, "
+            f"lr {config.maddpg.lr if config.method == 'maddpg' else config.lr:g}, "
             f"net conv {net.conv_filters} heads {net.num_heads}x"
             f"{net.head_dim} lstm {net.lstm_size} fc {list(net.fc_sizes)}, inputs "
             f"{'+'.join(inputs)}")

@@ -9,13 +9,10 @@ from typing import Any
 
 import jaxja_envs
 from jaxja.config.flags import setting
+from jaxja.config.maddpg import MaddpgConfig, split_flat
 from jaxja.config.net import NetConfig
 
 METHODS = ("ippo", "attention", "ja", "maddpg")
-MADDPG_CRITICS = ("action_input", "per_action")
-MADDPG_TARGET_ACTIONS = ("sample", "greedy", "critic_max")
-MADDPG_EXPLORATIONS = ("gumbel", "epsilon_greedy")
-MADDPG_ACTOR_OBJECTIVES = ("gumbel", "expected")
 DIVERGENCES = ("jsd", "kl", "clipped_jsd")
 AGGREGATIONS = ("shared", "per_agent")
 
@@ -53,47 +50,6 @@ class TrainConfig:
     # evaluation
     eval_every: int = setting(20_000, "env steps between greedy evaluations (chunk length)")
     eval_episodes: int = setting(10, "greedy evaluation episodes per seed")
-    # MADDPG (the paper's settings; see jaxja/algos/maddpg.py)
-    maddpg_lr: float = setting(1e-2, "MADDPG learning rate (actors and critics)")
-    maddpg_buffer_episodes: int = setting(1024, "MADDPG replay size, in episodes")
-    maddpg_batch_size: int = setting(1024, "MADDPG gradient batch size")
-    maddpg_train_every: int = setting(100, "env steps per MADDPG gradient step")
-    # target = (1 - tau) target + tau online: the paper's 0.99 Polyak
-    maddpg_tau: float = setting(0.01, "MADDPG Polyak rate of the targets")
-    maddpg_gumbel_temperature: float = setting(1.0, "MADDPG Gumbel-softmax temperature")
-    maddpg_critic: str = setting("action_input", "MADDPG critics: every agent's action an "
-                                 "input (openai/maddpg) or a value per own action "
-                                 "(per_action)", MADDPG_CRITICS)
-    maddpg_target_actions: str = setting("sample", "MADDPG critic targets' next actions: "
-                                         "Gumbel-softmax samples of the target actors "
-                                         "(openai/maddpg), their argmax (greedy, as "
-                                         "DDPG's deterministic target policy), or "
-                                         "critic_max (the others' argmax, the own action "
-                                         "the target critic values most, as Q-learning; "
-                                         "per_action critics)", MADDPG_TARGET_ACTIONS)
-    maddpg_exploration: str = setting("gumbel", "MADDPG acting while training: Gumbel-softmax "
-                                      "samples of the actors (openai/maddpg) or "
-                                      "epsilon_greedy (their argmax, a uniform action with "
-                                      "probability maddpg_epsilon)", MADDPG_EXPLORATIONS)
-    maddpg_epsilon: float = setting(0.1, "MADDPG epsilon of epsilon_greedy exploration")
-    maddpg_n_step: int = setting(1, "MADDPG critic targets' return length: n-step returns of "
-                                 "the replay's own actions, uncorrected (1: one step, "
-                                 "openai/maddpg)")
-    maddpg_actor_objective: str = setting("gumbel", "MADDPG actors' objective: the critic at "
-                                          "a straight-through Gumbel-softmax sample "
-                                          "(openai/maddpg) or expected (the policy's mean of "
-                                          "the per_action critic's values, no sampling)",
-                                          MADDPG_ACTOR_OBJECTIVES)
-    maddpg_ent_coef: float = setting(0.0, "MADDPG actors' entropy bonus (0: none, as "
-                                     "openai/maddpg)")
-    maddpg_critic_scale: int = setting(1, "MADDPG critics' width: their image embedding "
-                                       "(num_heads x head_dim) and fc layers are this many "
-                                       "times the actors' (1: the same, as openai/maddpg)")
-    maddpg_advantage_alpha: float = setting(0.0, "MADDPG advantage learning (Bellemare et al. "
-                                            "2016; needs per_action critics): the critics' "
-                                            "targets less alpha times the own action's gap "
-                                            "to the best action, widening the gaps "
-                                            "1 / (1 - alpha) times (0: off, openai/maddpg)")
     # experts (the paper's section 5.3): frozen agents loaded from another run
     experts: str = setting("", "run directory whose final checkpoint gives frozen expert "
                            "agents ('' for none); they act and attend but never learn")
@@ -101,6 +57,7 @@ class TrainConfig:
                                              "(default: all but the last)")
     expert_seed: int = setting(0, "which seed (index) of the expert run to load")
     net: NetConfig = setting(NetConfig(), "the networks")
+    maddpg: MaddpgConfig = setting(MaddpgConfig(), "MADDPG's settings (--maddpg-* flags)")
 
     # ----- derived sizes -------------------------------------------------------------------
     @property
@@ -126,45 +83,24 @@ class TrainConfig:
     def validate(self) -> TrainConfig:
         """Raise ValueError naming the setting and what is allowed; return self."""
         for name, allowed in (("method", METHODS), ("divergence", DIVERGENCES),
-                              ("maddpg_critic", MADDPG_CRITICS),
-                              ("maddpg_target_actions", MADDPG_TARGET_ACTIONS),
-                              ("maddpg_exploration", MADDPG_EXPLORATIONS),
-                              ("maddpg_actor_objective", MADDPG_ACTOR_OBJECTIVES),
                               ("aggregation", AGGREGATIONS)):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name}={getattr(self, name)!r}: allowed {', '.join(allowed)}")
         for name in ("total_steps", "num_envs", "rollout_len", "env_devices", "num_epochs",
-                     "num_minibatches",
-                     "eval_every", "eval_episodes", "maddpg_buffer_episodes",
-                     "maddpg_batch_size", "maddpg_train_every", "maddpg_n_step",
-                     "maddpg_critic_scale"):
+                     "num_minibatches", "eval_every", "eval_episodes"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"{name}={value!r}: must be an integer >= 1")
-        for name in ("lr", "maddpg_lr", "max_grad_norm", "clip_eps", "maddpg_gumbel_temperature"):
+        for name in ("lr", "max_grad_norm", "clip_eps"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}: must be > 0")
-        for name in ("gamma", "gae_lambda", "maddpg_tau", "maddpg_epsilon"):
+        for name in ("gamma", "gae_lambda"):
             if not 0 <= getattr(self, name) <= 1:
                 raise ValueError(f"{name}={getattr(self, name)!r}: must be in [0, 1]")
-        for name in ("vf_coef", "ent_coef", "maddpg_ent_coef", "beta_max", "beta_warmup_steps",
-                     "clip_threshold"):
+        for name in ("vf_coef", "ent_coef", "beta_max", "beta_warmup_steps", "clip_threshold"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}: must be >= 0")
-        if not 0 <= self.maddpg_advantage_alpha < 1:
-            raise ValueError(f"maddpg_advantage_alpha={self.maddpg_advantage_alpha!r}: must be "
-                             "in [0, 1) (0: off)")
-        # the options that read a value per own action
-        for setting_text, used, why in (
-                ("maddpg_target_actions='critic_max'", self.maddpg_target_actions == "critic_max",
-                 "to take the best of"),
-                ("maddpg_advantage_alpha > 0", self.maddpg_advantage_alpha > 0,
-                 "to take the best of"),
-                ("maddpg_actor_objective='expected'", self.maddpg_actor_objective == "expected",
-                 "to average")):
-            if used and self.maddpg_critic != "per_action":
-                raise ValueError(f"{setting_text} needs maddpg_critic='per_action' (a value per "
-                                 f"own action {why}); got maddpg_critic={self.maddpg_critic!r}")
+        self.maddpg.validate()
         if self.method != "maddpg" and self.num_envs % self.num_minibatches:
             raise ValueError(
                 f"num_envs={self.num_envs} is not divisible into num_minibatches="
@@ -178,19 +114,9 @@ class TrainConfig:
         self.net.validate()
         env = self.make_env()  # unknown names and bad overrides fail here, before compiling
         self._validate_experts(env.num_agents)
-        self._validate_n_step(env.max_steps)
-        if self.method in ("attention", "ja") and env.num_agents < 2 and self.method == "ja":
+        if self.method == "ja" and env.num_agents < 2:
             raise ValueError("method 'ja' needs at least 2 agents to compare attention")
         return self
-
-    def _validate_n_step(self, max_steps: int) -> None:
-        capacity = self.maddpg_buffer_episodes * max_steps
-        if self.method == "maddpg" and (self.maddpg_n_step - 1) * self.num_envs >= capacity:
-            raise ValueError(
-                f"maddpg_n_step={self.maddpg_n_step}: an n-step window of num_envs="
-                f"{self.num_envs} envs spans {(self.maddpg_n_step - 1) * self.num_envs + 1} "
-                f"replay slots, more than its capacity {capacity} (maddpg_buffer_episodes x "
-                "max_steps); choose a smaller n or a larger buffer")
 
     def _validate_env_devices(self) -> None:
         if self.env_devices == 1:
@@ -239,23 +165,30 @@ class TrainConfig:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> TrainConfig:
         """The config of `to_dict`; a wrong key or type raises a ValueError naming it."""
-        d = dict(d)
+        d, flat_maddpg = split_flat(dict(d))  # older files: flat maddpg_<field> keys
         net = d.pop("net", {})
+        maddpg = {**flat_maddpg, **d.pop("maddpg", {})}
         overrides = d.pop("env_overrides", {})
-        if not isinstance(net, dict) or not isinstance(overrides, dict):
-            raise ValueError("net and env_overrides must be JSON objects")
+        if not all(isinstance(x, dict) for x in (net, maddpg, overrides)):
+            raise ValueError("net, maddpg and env_overrides must be JSON objects")
         net = {k: tuple(v) if k == "fc_sizes" and isinstance(v, list) else v
                for k, v in net.items()}
         if isinstance(d.get("expert_agents"), list):
             d["expert_agents"] = tuple(d["expert_agents"])
         _check_fields(NetConfig, net, "net.")
+        _check_fields(MaddpgConfig, maddpg, "maddpg.")
         _check_fields(cls, d)
-        return cls(**d, net=NetConfig(**net), env_overrides=_freeze(overrides))
+        return cls(**d, net=NetConfig(**net), maddpg=MaddpgConfig(**maddpg),
+                   env_overrides=_freeze(overrides))
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=2, sort_keys=True)
 
     def replace(self, **changes: Any) -> TrainConfig:
+        """A copy with `changes`; MADDPG's settings may be given flat (maddpg_lr=...)."""
+        changes, maddpg = split_flat(changes)
+        if maddpg:
+            changes["maddpg"] = dataclasses.replace(changes.get("maddpg", self.maddpg), **maddpg)
         if "env_overrides" in changes and isinstance(changes["env_overrides"], dict):
             changes["env_overrides"] = _freeze(changes["env_overrides"])
         return dataclasses.replace(self, **changes)
@@ -271,7 +204,7 @@ def _check_fields(cls: type, values: dict[str, Any], prefix: str = "") -> None:
     unknown = sorted(set(values) - set(fields))
     if unknown:
         raise ValueError(f"unknown config keys {[prefix + k for k in unknown]}; known: "
-                         f"{sorted(prefix + k for k in fields if k not in ('net',))}")
+                         f"{sorted(prefix + k for k in fields if k not in ('net', 'maddpg'))}")
     for name, value in values.items():
         allowed = _JSON_TYPES.get(str(fields[name]))
         wrong_bool = isinstance(value, bool) and bool not in (allowed or ())

@@ -30,6 +30,8 @@ import numpy as np
 from jaxja.algos.hparams import traced_settings
 from jaxja.config import TrainConfig
 from jaxja.config.flags import parser_for
+from jaxja.config.maddpg import PREFIX as MADDPG_PREFIX
+from jaxja.config.maddpg import MaddpgConfig
 from jaxja.config.net import NetConfig
 from jaxja.run import distributed, rundir
 from jaxja.run.plots import read_metrics
@@ -45,7 +47,8 @@ def _field_types(cls: type) -> dict[str, Any]:
 
 
 _TRAIN_TYPES = {k: v for k, v in _field_types(TrainConfig).items()
-                if k not in ("env", "env_overrides", "net", "method", "experts")}
+                if k not in ("env", "env_overrides", "net", "maddpg", "method", "experts")} | {
+    MADDPG_PREFIX + k: v for k, v in _field_types(MaddpgConfig).items()}
 _NET_TYPES = _field_types(NetConfig)
 
 

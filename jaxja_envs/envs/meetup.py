@@ -16,24 +16,6 @@ the number of agents), all get +1 and the episode ends.
   cycle can pay: an agent that steps back and forth across a cell where the selection
   switches between two landmarks earns +1 at every step (towards the new target each time),
   forever, without a meeting.
-* "group": every agent gets the decrease of the selected landmark's summed distance (the least
-  summed distance over the landmarks) divided by the number of agents. A potential difference
-  (a cycle pays 0; an episode's terms sum to the potential's total decrease), with no spikes
-  (it moves by at most 1 per agent and step); the summed reward over agents equals
-  "current_target"'s while the selection does not switch. Every agent shares the group's
-  progress, as it shares the meeting's +1.
-* "personal": every agent has its own potential, the least over the landmarks of its own
-  distance plus the mean of the others' distances, and gets its decrease. A potential difference
-  per agent (a cycle of states pays 0) without spikes (an agent's own step moves its potential by
-  at most 1, the others' steps by at most 1 together), and each agent's own step counts as much
-  as all the others' together, where "group" gives it 1 / (number of agents) of the credit.
-* "start_target": both distances are measured to the landmark selected at the step's start
-  (last step's), so each agent's term is its own step's effect, in {-1, 0, +1}, the others'
-  steps do not enter it, and it equals "current_target"'s while the selection does not switch.
-  Not a potential difference, but bounded by one: an agent's term is at most the decrease of
-  its least (own + others' summed) distance over the landmarks, so a walk of one agent that
-  returns to where it started pays at most 0, and so does the agents' summed reward over any
-  cycle of states (it is at most the least summed distance's decrease at every step).
 """
 
 import dataclasses
@@ -48,9 +30,8 @@ from jaxja_envs import constants as C
 from jaxja_envs.engine import MultiGridEnv, check_range
 
 LANDMARK = np.array([C.DOOR, C.RED, C.DOOR_LOCKED], np.uint8)
-DISTANCE_REWARDS = ("previous_target", "current_target", "group", "personal",
-                    "start_target")
-_KEEPS_ALL_DISTANCES = ("current_target", "personal")
+DISTANCE_REWARDS = ("previous_target", "current_target")
+_KEEPS_ALL_DISTANCES = ("current_target",)
 _FAR = 1 << 20  # distance of a missing landmark (a reset_to layout with fewer than K)
 
 
@@ -60,7 +41,7 @@ class MeetupState(NamedTuple):
     past_dist: jax.Array  # int32[A]: last step's distance to the selected landmark
     target: jax.Array  # int32: the selected landmark
     # int32[A, K] last step's distance to every landmark: only with distance_reward
-    # "current_target" or "personal" (None otherwise, so the default state is unchanged)
+    # "current_target" (None otherwise, so the default state is unchanged)
     past_landmark_dist: jax.Array | None = None
 
 
@@ -101,12 +82,6 @@ class Meetup(MultiGridEnv):
         dist = self._all_distances(env, agent_pos)
         return dist, jnp.argmin(dist.sum(0)).astype(jnp.int32)
 
-    def _personal_potential(self, dist: jax.Array) -> jax.Array:
-        """float32[A]: min over landmarks of own distance + the others' mean distance."""
-        others = jnp.maximum(self.num_agents - 1, 1)
-        scaled = others * dist + (dist.sum(0, keepdims=True) - dist)  # int, no rounding
-        return scaled.min(-1).astype(jnp.float32) / others
-
     def _remember(self, env: MeetupState, dist: jax.Array, target: jax.Array) -> MeetupState:
         """Keep this step's distances [A, K] and target for the next step's reward (every
         landmark's distance only for the rewards that need it)."""
@@ -142,20 +117,11 @@ class Meetup(MultiGridEnv):
         now, target = self._distances(env, state.agent_pos)  # [A, K]
         dist = now[:, target]
         met = dist.sum() == self.num_agents
-        if self.distance_reward == "group":  # the least summed distance, before and after
-            gain = (env.past_dist.sum() - dist.sum()) / self.num_agents
-            shaping = jnp.full(dist.shape, gain, jnp.float32)
-        elif self.distance_reward == "start_target":  # this step's distance to last target
-            shaping = (env.past_dist - now[:, env.target]).astype(jnp.float32)
-        elif self.distance_reward == "personal":
-            shaping = (self._personal_potential(env.past_landmark_dist)
-                       - self._personal_potential(now))
+        if self.distance_reward == "current_target":
+            past = env.past_landmark_dist[:, target]  # last step's distance to this target
         else:
-            if self.distance_reward == "current_target":
-                past = env.past_landmark_dist[:, target]  # last step's distance to this target
-            else:
-                past = env.past_dist  # last step's distance to last step's target (original)
-            shaping = (past - dist).astype(jnp.float32)
+            past = env.past_dist  # last step's distance to last step's target (original)
+        shaping = (past - dist).astype(jnp.float32)
         reward = reward + shaping + met.astype(jnp.float32)
         counts = rules.add_counts(counts, meetings=met)
         state = state._replace(env=self._remember(env, now, target))

@@ -151,7 +151,7 @@ def test_critic_targets_bootstrap_from_final_obs_on_timeouts_only():
 @pytest.mark.parametrize(("num_envs", "rollout_len", "train_every", "expected"),
                          [(32, 128, 100, 40), (4, 8, 8, 4), (4, 8, 100, 1), (16, 16, 16, 16)])
 def test_gradient_steps_per_update(num_envs, rollout_len, train_every, expected):
-    cfg = TrainConfig(method="maddpg", num_envs=num_envs, rollout_len=rollout_len,
+    cfg = TrainConfig().replace(method="maddpg", num_envs=num_envs, rollout_len=rollout_len,
                       maddpg_train_every=train_every)
     assert gradient_steps_per_update(cfg) == expected
 
@@ -200,80 +200,11 @@ def test_replay_samples_only_written_slots():
                                   np.asarray(buf.data.obs.image)[labels - 1])
 
 
-def _history(steps, n_envs, a, seed=0):
-    """Vectorised steps [T, N] of random rewards and episode ends (some time-outs, some
-    terminations), each transition's obs.extra labelling its step and env, its next_obs.extra
-    the step + 0.5."""
-    rng = np.random.default_rng(seed)
-    rewards = rng.normal(size=(steps, n_envs, a)).astype(np.float32)
-    done = rng.random((steps, n_envs)) < 0.25
-    terminated = done & (rng.random((steps, n_envs)) < 0.5)
-    label = np.stack(np.meshgrid(np.arange(steps), np.arange(n_envs), indexing="ij"), -1)
-
-    def step(t):
-        obs = _obs(rng, n_envs, a, size=3, k=2)
-        obs = obs._replace(extra=jnp.asarray(np.repeat(label[t][:, None], a, 1), jnp.float32))
-        final = obs._replace(extra=obs.extra + 0.5)
-        info = {"final_obs": final, "terminated": jnp.asarray(terminated[t])}
-        return replay.make_transitions(obs, jnp.zeros((n_envs, a), jnp.int32),
-                                       jnp.asarray(rewards[t]), info, jnp.asarray(done[t]))
-    return [step(t) for t in range(steps)], rewards, done, terminated
-
-
-def test_n_step_returns_match_a_numpy_walk_of_each_envs_history():
-    # 20 steps of 3 envs written 4 steps at a time into 25 slots (not a multiple of 3: the
-    # ring wraps mid-row); every sampled window must follow one env, stop after its episode's
-    # end, and lie inside what is still written
-    T, N, A, cap, n, gamma = 20, 3, 2, 25, 3, 0.9
-    steps, rewards, done, terminated = _history(T, N, A)
-    buf = replay.init(cap, jax.tree.map(lambda x: x[0], steps[0]))
-    for t0 in range(0, T, 4):
-        block = jax.tree.map(lambda *xs: jnp.concatenate(xs), *steps[t0:t0 + 4])
-        buf = replay.add(buf, block)
-    batch, discount = jax.jit(replay.sample_n_step, static_argnums=(2, 3, 4))(
-        buf, jax.random.key(0), 3000, n, N, gamma)
-    label = np.asarray(batch.obs.extra[:, 0]).astype(int)  # [B, 2]: step, env
-    starts = set()
-    for b, (t, e) in enumerate(label):
-        row = t * N + e
-        assert row >= T * N - cap and row + (n - 1) * N <= T * N - 1  # still written
-        g, k = 0.0, 0
-        while True:
-            g += gamma ** k * rewards[t + k, e]
-            k += 1
-            if done[t + k - 1, e] or k == n:
-                break
-        np.testing.assert_allclose(np.asarray(batch.rewards[b]), g, rtol=1e-5)
-        assert float(batch.next_obs.extra[b, 0, 0]) == t + k - 1 + 0.5  # the window's last
-        assert bool(batch.terminated[b]) == terminated[t + k - 1, e]
-        np.testing.assert_allclose(float(discount[b]), gamma ** k, rtol=1e-6)
-        starts.add(row)
-    # uniform over every start whose window is written: rows T*N - cap .. T*N - 1 - (n-1)N
-    assert starts == set(range(T * N - cap, T * N - (n - 1) * N))
-
-
-def test_one_step_sampling_is_unchanged_and_n_step_settings_are_checked():
-    steps, _, _, _ = _history(6, 2, 2)
-    buf = replay.init(12, jax.tree.map(lambda x: x[0], steps[0]))
-    for s in steps:
-        buf = replay.add(buf, s)
-    batch, discount = replay.sample_n_step(buf, jax.random.key(4), 64, 1, 2, 0.95)
-    chex.assert_trees_all_equal(batch, replay.sample(buf, jax.random.key(4), 64))
-    np.testing.assert_array_equal(np.asarray(discount), np.float32(0.95))
-    with pytest.raises(ValueError, match="maddpg_n_step=0: must be an integer >= 1"):
-        TrainConfig(method="maddpg", maddpg_n_step=0).validate()
-    with pytest.raises(ValueError, match="maddpg_n_step=100: an n-step window of num_envs=32 "
-                                         "envs spans 3169 replay slots, more than its "
-                                         "capacity 500"):
-        TrainConfig(method="maddpg", maddpg_n_step=100, maddpg_buffer_episodes=2,
-                    env_overrides=(("max_steps", 250),)).validate()
-
-
 @pytest.mark.parametrize("mode", ["sample", "greedy"])
 def test_target_actions_greedy_is_the_argmax_sample_follows_softmax(mode):
     # greedy: the critics value the policy that the evaluation runs (argmax, every key alike);
     # sample: one-hot draws whose frequencies are softmax(logits)
-    config = TrainConfig(method="maddpg", maddpg_target_actions=mode).validate()
+    config = TrainConfig().replace(method="maddpg", maddpg_target_actions=mode).validate()
     keys = jax.random.split(jax.random.key(3), 4000)
     draws = np.asarray(jax.vmap(lambda k: target_actions(k, LOGITS, config))(keys))
     np.testing.assert_array_equal(draws.sum(-1), 1.0)
@@ -289,7 +220,8 @@ def test_target_actions_greedy_is_the_argmax_sample_follows_softmax(mode):
 def test_explore_frequencies(mode, eps):
     # gumbel: softmax(logits); epsilon_greedy: the argmax with 1 - eps + eps / n, every other
     # action eps / n (agents and envs draw apart)
-    config = TrainConfig(method="maddpg", maddpg_exploration=mode, maddpg_epsilon=eps).validate()
+    config = TrainConfig().replace(method="maddpg", maddpg_exploration=mode,
+                                   maddpg_epsilon=eps).validate()
     keys = jax.random.split(jax.random.key(5), 6000)
     acts = np.asarray(jax.vmap(lambda k: explore(k, LOGITS, config))(keys))  # [draws, 2]
     assert acts.dtype == np.int32
@@ -307,21 +239,22 @@ def test_explore_frequencies(mode, eps):
 def test_exploration_settings_are_checked():
     with pytest.raises(ValueError, match="maddpg_exploration='greedy': allowed gumbel, "
                                          "epsilon_greedy"):
-        TrainConfig(method="maddpg", maddpg_exploration="greedy").validate()
+        TrainConfig().replace(method="maddpg", maddpg_exploration="greedy").validate()
     with pytest.raises(ValueError, match=r"maddpg_epsilon=1.5: must be in \[0, 1\]"):
-        TrainConfig(method="maddpg", maddpg_epsilon=1.5).validate()
+        TrainConfig().replace(method="maddpg", maddpg_epsilon=1.5).validate()
 
 
 def test_target_actions_setting_is_checked():
     with pytest.raises(ValueError, match="maddpg_target_actions=.argmax.: allowed sample, greedy, "
                                          "critic_max"):
-        TrainConfig(method="maddpg", maddpg_target_actions="argmax").validate()
+        TrainConfig().replace(method="maddpg", maddpg_target_actions="argmax").validate()
 
 
 # ----- the learner ------------------------------------------------------------------------------
 TINY_NET = NetConfig(conv_filters=4, num_heads=1, head_dim=4, scalar_fc=2, lstm_size=8,
                      fc_sizes=(8,))
-TINY = TrainConfig(method="maddpg", env="Meetup", env_overrides=(("size", 5), ("max_steps", 20)),
+TINY = TrainConfig().replace(method="maddpg", env="Meetup",
+                             env_overrides=(("size", 5), ("max_steps", 20)),
                    net=TINY_NET, num_envs=4, rollout_len=8, eval_every=32, total_steps=96,
                    eval_episodes=2, maddpg_batch_size=16, maddpg_buffer_episodes=2,
                    maddpg_train_every=8, maddpg_lr=1e-3)
@@ -338,8 +271,7 @@ PER_ACTION = SEEING.replace(maddpg_critic="per_action")
 @pytest.mark.parametrize("config", [TINY, SEEING, PER_ACTION,
                                     PER_ACTION.replace(maddpg_target_actions="greedy",
                                                        maddpg_exploration="epsilon_greedy",
-                                                       maddpg_actor_objective="expected",
-                                                       maddpg_n_step=3)],
+                                                       maddpg_actor_objective="expected")],
                          ids=["raw", "input-options", "per-action-critic", "greedy"])
 def test_learner_shapes_and_metrics(config):
     # regression: with the per-agent input options, the evaluation's sampled actions called
@@ -347,7 +279,7 @@ def test_learner_shapes_and_metrics(config):
     learner = make_maddpg(config)
     state = jax.eval_shape(learner.init, jax.random.PRNGKey(0))
     env = learner.env
-    cap = config.maddpg_buffer_episodes * env.max_steps
+    cap = config.maddpg.buffer_episodes * env.max_steps
     assert state.buffer.data.obs.image.shape == (cap, env.height, env.width, 3)
     assert state.buffer.data.next_obs.image.dtype == jnp.uint8
     assert state.buffer.data.actions.shape == (cap, env.num_agents)
@@ -405,7 +337,7 @@ def test_resume_equals_uninterrupted(tiny_runs):
 # Berries only (+1 to the collector), 2 agents with centralised critics on a 6x6 grid. Shorter
 # horizons and faster targets than the paper's (gamma 0.8, tau 0.1) so that a minute of CPU
 # shows learning; the paper's lr 1e-2.
-LEARN = TrainConfig(
+LEARN = TrainConfig().replace(
     method="maddpg", env="StagHunt-NoStag", env_overrides=(("size", 6), ("max_steps", 50)),
     net=NetConfig(conv_filters=16, num_heads=2, head_dim=16, lstm_size=16, fc_sizes=(64,)),
     num_envs=16, rollout_len=16, eval_every=4096, total_steps=14 * 4096, eval_episodes=32,
@@ -465,21 +397,6 @@ def _softmax(logits):
     return p / p.sum(-1, keepdims=True)
 
 
-def test_actor_loss_entropy_term_is_minus_coef_times_mean_entropy():
-    # the same key, params and batch: the loss with ent_coef c is the loss with 0 less c times
-    # the policy's mean entropy (computed here in NumPy from the actor's logits)
-    from jaxja.algos.maddpg import actor_loss
-
-    nets, actor, critic, batch, logits = _actor_loss_setup(per_action=False)
-    args = (actor, critic, jnp.int32(1), jax.random.key(3)) + batch
-    base = float(actor_loss(nets, TINY, *args))
-    with_bonus = float(actor_loss(nets, TINY.replace(maddpg_ent_coef=0.3), *args))
-    p = _softmax(logits)
-    ent = -(p * np.log(p)).sum(-1).mean()
-    assert ent > 0.5  # a fresh actor is far from deterministic: the term is not ~0
-    np.testing.assert_allclose(with_bonus, base - 0.3 * ent, rtol=1e-5, atol=1e-6)
-
-
 def test_expected_actor_objective_is_the_policys_mean_of_the_per_action_values():
     # -sum_k pi(k) q_k + 1e-3 mean(logits^2), q_k the critic at the one-hot own action k
     # (NumPy from the critic's outputs); no key changes it, while the Gumbel objective's does
@@ -505,10 +422,10 @@ def test_expected_actor_objective_is_the_policys_mean_of_the_per_action_values()
 def test_expected_actor_objective_needs_per_action_critics():
     with pytest.raises(ValueError, match="maddpg_actor_objective='expected' needs "
                                          "maddpg_critic='per_action'"):
-        TrainConfig(method="maddpg", maddpg_actor_objective="expected").validate()
+        TrainConfig().replace(method="maddpg", maddpg_actor_objective="expected").validate()
     with pytest.raises(ValueError, match="maddpg_actor_objective='mean': allowed gumbel, "
                                          "expected"):
-        TrainConfig(method="maddpg", maddpg_actor_objective="mean").validate()
+        TrainConfig().replace(method="maddpg", maddpg_actor_objective="mean").validate()
 
 
 def test_per_action_critic_is_linear_in_the_own_action_and_ignores_it_as_input():
@@ -540,90 +457,6 @@ def test_per_action_critic_is_linear_in_the_own_action_and_ignores_it_as_input()
     assert not np.allclose(q(other), q(acts))  # another agent's action is an input
     # with agent 0 as the own agent, agent 1's action becomes an input instead
     assert not np.allclose(q(acts, agent=0), q(acts, agent=1))
-
-
-def test_critic_scale_widens_the_critics_embedding_and_fc_layers_only():
-    def shapes(tree):
-        return {jax.tree_util.keystr(p): x.shape for p, x in
-                jax.tree_util.tree_leaves_with_path(tree)}
-
-    base = jax.eval_shape(make_maddpg(PER_ACTION).init, jax.random.PRNGKey(0))
-    wide = jax.eval_shape(make_maddpg(PER_ACTION.replace(maddpg_critic_scale=3)).init,
-                          jax.random.PRNGKey(0))
-    assert shapes(wide.actor_params) == shapes(base.actor_params)  # the actors are unchanged
-    narrow, broad = shapes(base.critic_params), shapes(wide.critic_params)
-    embed = [k for k in narrow if "embed" in k and "kernel" in k]
-    assert len(embed) == 1 and broad[embed[0]][-1] == 3 * narrow[embed[0]][-1] == 3 * 4
-    fc = [k for k in narrow if "head" in k and "kernel" in k]
-    assert sorted(broad[k][-1] for k in fc) == sorted(
-        3 * narrow[k][-1] if narrow[k][-1] == 8 else narrow[k][-1] for k in fc)  # 8 -> 24; out 7
-    conv = [k for k in narrow if "conv" in k]
-    assert conv and all(broad[k] == narrow[k] for k in conv)
-    with pytest.raises(ValueError, match="maddpg_critic_scale=0: must be an integer >= 1"):
-        PER_ACTION.replace(maddpg_critic_scale=0).validate()
-
-
-def test_advantage_learning_targets_match_numpy():
-    # y - alpha (max_k Q'(s, k) - Q'(s, a)): the best action's target is unchanged, the others
-    # fall by alpha times their gap; alpha 0 leaves y as it is
-    from jaxja.algos.maddpg import advantage_learning
-
-    rng = np.random.default_rng(7)
-    y, values = rng.normal(size=(3, 10)), rng.normal(size=(3, 10, 7))
-    taken = rng.integers(0, 7, (3, 10))
-    onehot = np.eye(7)[taken]
-    expected = y - 0.6 * (values.max(-1) - np.take_along_axis(values, taken[..., None], -1)[..., 0])
-    got = np.asarray(advantage_learning(jnp.asarray(y), jnp.asarray(values),
-                                        jnp.asarray(onehot), 0.6))
-    np.testing.assert_allclose(got, expected, rtol=1e-6)
-    best = taken == values.argmax(-1)
-    np.testing.assert_allclose(got[best], y[best], rtol=1e-6)
-    assert (got[~best] < y[~best]).all()
-    np.testing.assert_allclose(np.asarray(advantage_learning(
-        jnp.asarray(y), jnp.asarray(values), jnp.asarray(onehot), 0.0)), y, rtol=1e-6)
-
-
-def test_advantage_learning_reads_the_target_critics_own_action_values_on_s():
-    # the wiring: targets with alpha less those without = alpha times the gap of each agent's
-    # buffer action on s, its target critic's values computed here one own action at a time
-    from types import SimpleNamespace
-
-    from jaxja.algos.maddpg import targets_of
-
-    nets, actor, critic, (image, scal, actions, obs), _ = _actor_loss_setup(True)
-    rng = np.random.default_rng(8)
-    num_agents, batch_size = 3, image.shape[0]
-    stack = lambda p: jax.tree.map(  # noqa: E731  three different agents
-        lambda x: jnp.stack([x, 1.1 * x + 0.05, 0.9 * x - 0.05]), p)
-    st = SimpleNamespace(target_actor_params=stack(actor), target_critic_params=stack(critic))
-    taken = rng.integers(0, 7, (batch_size, num_agents))
-    info = {"final_obs": _obs(rng, batch_size, num_agents, size=5, k=0),
-            "terminated": jnp.zeros((batch_size,), bool)}
-    batch = replay.make_transitions(obs, jnp.asarray(taken),
-                                    jnp.asarray(rng.normal(size=(batch_size, num_agents))), info)
-    discount, key = jnp.full((batch_size,), 0.9), jax.random.key(0)
-    plain = PER_ACTION.replace(maddpg_target_actions="greedy")
-    y0 = np.asarray(targets_of(nets, plain, st, batch, discount, key))
-    y1 = np.asarray(targets_of(nets, plain.replace(maddpg_advantage_alpha=0.5), st, batch,
-                               discount, key))
-    onehot = jax.nn.one_hot(jnp.asarray(taken), 7)
-    gaps = np.zeros((num_agents, batch_size))
-    for i in range(num_agents):
-        params = jax.tree.map(lambda x, i=i: x[i], st.target_critic_params)
-        values = np.stack([np.asarray(nets.critic.apply(
-            params, image, scal, onehot.at[:, i].set(jax.nn.one_hot(k, 7)), obs.position,
-            obs.direction, i)) for k in range(7)], -1)  # [B, 7]
-        gaps[i] = values.max(-1) - values[np.arange(batch_size), taken[:, i]]
-    assert gaps.max() > 1e-3  # some buffer actions are not their critic's best
-    np.testing.assert_allclose(y0 - y1, 0.5 * gaps, rtol=1e-4, atol=1e-6)
-
-
-def test_advantage_learning_settings_are_checked():
-    with pytest.raises(ValueError, match=r"maddpg_advantage_alpha=1.0: must be in \[0, 1\)"):
-        PER_ACTION.replace(maddpg_advantage_alpha=1.0).validate()
-    with pytest.raises(ValueError, match="maddpg_advantage_alpha > 0 needs maddpg_critic="
-                                         "'per_action'"):
-        SEEING.replace(maddpg_advantage_alpha=0.5).validate()
 
 
 def test_critic_max_targets_bootstrap_from_the_own_best_next_action():

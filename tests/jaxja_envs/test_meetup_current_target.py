@@ -43,7 +43,7 @@ def test_default_is_the_original_and_the_state_unchanged():
         jaxja_envs.make("Meetup", distance_reward="nearest")
 
 
-@pytest.mark.parametrize("reward", ["current_target", "group", "personal", "start_target"])
+@pytest.mark.parametrize("reward", ["previous_target", "current_target"])
 def test_reset_and_auto_reset_work_under_vmap(reward):
     env = jaxja_envs.AutoReset(jaxja_envs.make("Meetup", size=6, max_steps=3,
                                                distance_reward=reward))

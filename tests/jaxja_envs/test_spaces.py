@@ -150,3 +150,29 @@ def _names(env):
 def test_random_rollouts_lie_in_the_spaces(env):
     ok = np.asarray(rollout_in_space(env)(jax.random.key(7)))
     assert ok.tolist() == [True, True, True], "observations, final observations, actions"
+
+
+@pytest.mark.parametrize("name", jaxja_envs.registered())
+def test_action_space_contains_every_integer_dtype(name):
+    # regression: contains refused NumPy's default int64 actions, which step takes
+    env = jaxja_envs.make(name)
+    space = env.action_space()
+    for dtype in (np.int64, np.int32, np.int16, np.uint8, np.uint64):
+        assert bool(space.contains(np.full((env.num_agents,), 2, dtype))), (name, dtype)
+    assert bool(space.contains(jnp.full((env.num_agents,), 6, jnp.int32)))
+    assert not bool(space.contains(np.full((env.num_agents,), 7, np.int64)))  # out of range
+    assert not bool(space.contains(np.full((env.num_agents,), -1, np.int64)))
+    assert not bool(space.contains(np.full((env.num_agents,), 2.0)))  # floats are not actions
+    assert not bool(space.contains(np.full((env.num_agents + 1,), 2, np.int64)))  # shape
+
+
+@pytest.mark.parametrize("name", ["Meetup", "ColorGather", "StagHunt", "TaskList", "Empty"])
+def test_step_takes_the_int64_actions_the_space_contains(name):
+    env = jaxja_envs.make(name, size=6)
+    _, state = env.reset(jax.random.key(0))
+    actions = np.full((env.num_agents,), 2, np.int64)
+    assert bool(env.action_space().contains(actions))
+    step = jax.jit(env.step)
+    _, after, _, _, _ = step(jax.random.key(1), state, actions)
+    _, same, _, _, _ = step(jax.random.key(1), state, actions.astype(np.int32))
+    np.testing.assert_array_equal(after.agent_pos, same.agent_pos)

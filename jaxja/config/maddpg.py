@@ -1,0 +1,96 @@
+"""MADDPG's settings (the paper's by default; see jaxja/algos/maddpg.py), nested in TrainConfig
+as `config.maddpg`. Each field is the flag `--maddpg-<field>`; errors name it `maddpg_<field>`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from jaxja.config.flags import setting
+
+CRITICS = ("action_input", "per_action")
+TARGET_ACTIONS = ("sample", "greedy", "critic_max")
+EXPLORATIONS = ("gumbel", "epsilon_greedy")
+ACTOR_OBJECTIVES = ("gumbel", "expected")
+PREFIX = "maddpg_"  # the flat names of flags, sweep rows and older config files
+
+
+@dataclasses.dataclass(frozen=True)
+class MaddpgConfig:
+    lr: float = setting(1e-2, "MADDPG learning rate (actors and critics)")
+    buffer_episodes: int = setting(1024, "MADDPG replay size, in episodes")
+    batch_size: int = setting(1024, "MADDPG gradient batch size")
+    train_every: int = setting(100, "env steps per MADDPG gradient step")
+    # target = (1 - tau) target + tau online: the paper's 0.99 Polyak
+    tau: float = setting(0.01, "MADDPG Polyak rate of the targets")
+    gumbel_temperature: float = setting(1.0, "MADDPG Gumbel-softmax temperature")
+    critic: str = setting("action_input", "MADDPG critics: every agent's action an input "
+                          "(openai/maddpg) or a value per own action (per_action)", CRITICS)
+    target_actions: str = setting("sample", "MADDPG critic targets' next actions: Gumbel-"
+                                  "softmax samples of the target actors (openai/maddpg), their "
+                                  "argmax (greedy, as DDPG's deterministic target policy), or "
+                                  "critic_max (the others' argmax, the own action the target "
+                                  "critic values most, as Q-learning; per_action critics)",
+                                  TARGET_ACTIONS)
+    exploration: str = setting("gumbel", "MADDPG acting while training: Gumbel-softmax samples "
+                               "of the actors (openai/maddpg) or epsilon_greedy (their argmax, "
+                               "a uniform action with probability maddpg_epsilon)",
+                               EXPLORATIONS)
+    epsilon: float = setting(0.1, "MADDPG epsilon of epsilon_greedy exploration")
+    actor_objective: str = setting("gumbel", "MADDPG actors' objective: the critic at a "
+                                   "straight-through Gumbel-softmax sample (openai/maddpg) or "
+                                   "expected (the policy's mean of the per_action critic's "
+                                   "values, no sampling)", ACTOR_OBJECTIVES)
+
+    def validate(self) -> MaddpgConfig:
+        """Raise ValueError naming the setting (maddpg_<field>) and what is allowed."""
+        for name, allowed in (("critic", CRITICS), ("target_actions", TARGET_ACTIONS),
+                              ("exploration", EXPLORATIONS),
+                              ("actor_objective", ACTOR_OBJECTIVES)):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"{PREFIX}{name}={getattr(self, name)!r}: allowed "
+                                 f"{', '.join(allowed)}")
+        for name in ("buffer_episodes", "batch_size", "train_every"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"{PREFIX}{name}={value!r}: must be an integer >= 1")
+        for name in ("lr", "gumbel_temperature"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{PREFIX}{name}={getattr(self, name)!r}: must be > 0")
+        for name in ("tau", "epsilon"):
+            if not 0 <= getattr(self, name) <= 1:
+                raise ValueError(f"{PREFIX}{name}={getattr(self, name)!r}: must be in [0, 1]")
+        # the options that read a value per own action
+        for setting_text, used, why in (
+                ("maddpg_target_actions='critic_max'", self.target_actions == "critic_max",
+                 "to take the best of"),
+                ("maddpg_actor_objective='expected'", self.actor_objective == "expected",
+                 "to average")):
+            if used and self.critic != "per_action":
+                raise ValueError(f"{setting_text} needs maddpg_critic='per_action' (a value per "
+                                 f"own action {why}); got maddpg_critic={self.critic!r}")
+        return self
+
+
+FIELDS = tuple(f.name for f in dataclasses.fields(MaddpgConfig))
+# Options of earlier versions, removed (docs/notes.md records what they gave), with the value
+# that meant "off": an older run directory that had them off still reads.
+REMOVED = {"n_step": 1, "critic_scale": 1, "advantage_alpha": 0.0, "ent_coef": 0.0}
+
+
+def split_flat(values: dict) -> tuple[dict, dict]:
+    """(the other settings, MADDPG's as fields) from flat settings with maddpg_<field> keys;
+    a removed option is dropped where it is off and refused otherwise."""
+    rest, maddpg = {}, {}
+    for key, value in values.items():
+        field = key[len(PREFIX):] if key.startswith(PREFIX) else None
+        if field in FIELDS:
+            maddpg[field] = value
+        elif field in REMOVED:
+            if value != REMOVED[field]:
+                raise ValueError(f"{key}={value!r}: this option was removed (docs/notes.md "
+                                 f"records what it gave); only {key}={REMOVED[field]!r} (off) "
+                                 "is read")
+        else:
+            rest[key] = value
+    return rest, maddpg
