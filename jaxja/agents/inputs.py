@@ -121,6 +121,24 @@ def _agent_features(cfg: Any, grid: tuple[int, int], position: jax.Array | None,
     return x.reshape(x.shape[:-2] + (-1,))
 
 
+def front_cell(cfg: Any, image: jax.Array, position: jax.Array,
+               direction: jax.Array) -> jax.Array:
+    """The cell in front of each agent in `shared_channels`' encoding: image uint8 [..., H, W,
+    3] (or [B, H, W, 3] shared by the agents of position [B, A, 2] as (x, y) and direction
+    [B, A]) -> float32 [..., 3 or 21]; a front outside the grid reads as the nearest cell."""
+    image = jnp.asarray(image)
+    hgt, wid = image.shape[-3:-1]
+    pos, d = jnp.asarray(position, jnp.int32), jnp.asarray(direction, jnp.int32)
+    fx = jnp.clip(pos[..., 0] + jnp.where(d == 0, 1, jnp.where(d == 2, -1, 0)), 0, wid - 1)
+    fy = jnp.clip(pos[..., 1] + jnp.where(d == 1, 1, jnp.where(d == 3, -1, 0)), 0, hgt - 1)
+    flat = image.reshape(image.shape[:-3] + (hgt * wid, 3))
+    if flat.ndim - 2 == fx.ndim - 1:  # one image for all agents: the agent axis is last
+        flat = flat[..., None, :, :]
+    flat = jnp.broadcast_to(flat, fx.shape + flat.shape[-2:])
+    cell = jnp.take_along_axis(flat, (fy * wid + fx)[..., None, None], axis=-2)[..., 0, :]
+    return shared_channels(cfg, cell)
+
+
 def position_scale(cfg: Any, grid_size: int) -> float:
     """The factor the scalar position is multiplied by."""
     return 0.1 if cfg.position_scale == "ten" else 1.0 / max(grid_size - 1, 1)

@@ -27,7 +27,7 @@ import jax.numpy as jnp
 
 from jaxja.agents.conv import Conv3x3
 from jaxja.agents.init import orthogonal
-from jaxja.agents.inputs import agent_patches, position_scale, shared_channels
+from jaxja.agents.inputs import agent_patches, front_cell, position_scale, shared_channels
 from jaxja.agents.spatial_basis import spatial_basis
 from jaxja.config.net import NetConfig
 
@@ -53,8 +53,9 @@ def _field(obs: Any, name: str) -> Any:
 
 
 def scalar_inputs(obs: Any, cfg: NetConfig | None = None) -> jax.Array:
-    """[T, B, 2 + 4 + k]: position / 10 (or / (grid size - 1), see NetConfig.position_scale),
-    one-hot(direction, 4), extra."""
+    """[T, B, 2 + 4 + k (+ c)]: position / 10 (or / (grid size - 1), see
+    NetConfig.position_scale), one-hot(direction, 4), extra (and, with NetConfig.front_cell, the
+    c channels of the cell in front of the agent)."""
     scale = 0.1
     if cfg is not None and cfg.position_scale != "ten":
         scale = position_scale(cfg, int(max(_field(obs, "image").shape[-3:-1])))
@@ -64,6 +65,9 @@ def scalar_inputs(obs: Any, cfg: NetConfig | None = None) -> jax.Array:
     extra = _field(obs, "extra")
     if extra is not None:
         parts.append(jnp.asarray(extra, jnp.float32))
+    if cfg is not None and cfg.front_cell:
+        parts.append(front_cell(cfg, _field(obs, "image"), _field(obs, "position"),
+                                _field(obs, "direction")))
     return jnp.concatenate(parts, axis=-1)
 
 

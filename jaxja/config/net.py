@@ -34,6 +34,8 @@ class NetConfig:
                                     "agent, / grid size")
     position_scale: str = setting("ten", "scalar position / 10 (ten, the original) or / (grid "
                                   "size - 1)", POSITION_SCALES)
+    front_cell: bool = setting(False, "add the cell in front of the agent, in the image's "
+                               "encoding, to the scalar inputs")
 
     @property
     def attention_dim(self) -> int:
@@ -68,7 +70,7 @@ class NetConfig:
         if self.position_scale not in POSITION_SCALES:
             raise ValueError(f"NetConfig.position_scale must be one of {POSITION_SCALES}, "
                              f"got {self.position_scale!r}")
-        for name in ("own_cell_channel", "relative_coords"):
+        for name in ("own_cell_channel", "relative_coords", "front_cell"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"NetConfig.{name} must be True or False, "
                                  f"got {getattr(self, name)!r}")

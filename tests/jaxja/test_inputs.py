@@ -71,11 +71,34 @@ def test_position_scale_grid():
     np.testing.assert_allclose(sg[..., 2:], s10[..., 2:])
 
 
+@pytest.mark.parametrize("encoding", ["raw", "onehot"])
+def test_front_cell_is_the_cell_ahead_in_the_images_encoding(encoding):
+    cfg = dataclasses.replace(TINY, image_encoding=encoding, front_cell=True)
+    env = jaxja_envs.make("ColorGather", size=7)
+    obs, _ = jax.vmap(env.reset)(jax.random.split(jax.random.key(3), 16))  # [N, A, ...]
+    img, pos, d = (np.asarray(x) for x in (obs.image, obs.position, obs.direction))
+    step = np.array([[1, 0], [0, 1], [-1, 0], [0, -1]])[d]  # (dx, dy) per direction
+    fx, fy = (pos + step)[..., 0], (pos + step)[..., 1]
+    n, a = np.meshgrid(np.arange(16), np.arange(3), indexing="ij")
+    codes = img[n, a, fy, fx]  # [N, A, 3]: the cell ahead (walls surround, so inside)
+    if encoding == "raw":
+        want = codes / 10.0
+    else:
+        want = np.concatenate([np.eye(11)[codes[..., 0]], np.eye(6)[codes[..., 1]],
+                               np.eye(4)[codes[..., 2]]], -1)
+    got = np.asarray(scalar_inputs(obs, cfg))
+    np.testing.assert_allclose(got[..., -want.shape[-1]:], want)
+    np.testing.assert_allclose(got[..., :-want.shape[-1]], np.asarray(scalar_inputs(obs, TINY)))
+    assert (codes[..., 0] == 6).any()  # some agent faces a coin: the test sees objects
+    shared = obs._replace(image=obs.image[:, 0])  # one image for all agents (MADDPG's replay)
+    np.testing.assert_allclose(np.asarray(scalar_inputs(shared, cfg)), got)
+
+
 @pytest.mark.parametrize("cls", [AttentionActorCritic, ConvLSTMActorCritic])
 def test_networks_run_with_every_option(cls):
     _, obs = _obs()
     tb = jax.tree.map(lambda v: v[None], obs)  # [T=1, B=A, ...]
-    model = cls(ALL)
+    model = cls(dataclasses.replace(ALL, front_cell=True))
     carry = cls.initial_carry(ALL, 3)
     params = model.init(jax.random.key(0), carry, tb, jnp.ones((1, 3), bool))
     _, (logits, value, _) = model.apply(params, carry, tb, jnp.ones((1, 3), bool))
@@ -83,7 +106,8 @@ def test_networks_run_with_every_option(cls):
 
 
 @pytest.mark.parametrize("field, value", [("image_encoding", "bits"), ("position_scale", 10),
-                                          ("own_cell_channel", 1), ("relative_coords", "yes")])
+                                          ("own_cell_channel", 1), ("relative_coords", "yes"),
+                                          ("front_cell", 1)])
 def test_bad_options_are_refused(field, value):
     with pytest.raises(ValueError, match=field):
         dataclasses.replace(TINY, **{field: value}).validate()
