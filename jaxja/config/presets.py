@@ -77,7 +77,8 @@ def describe(config: TrainConfig) -> str:
         f"{f.name}={getattr(env, f.name)}" + ("*" if f.name in overrides else "")
         for f in dataclasses.fields(env) if f.name != "debug")
     net = config.net
-    inputs = [net.image_encoding] + [n for n in ("own_cell_channel", "relative_coords")
+    inputs = [net.image_encoding] + [n for n in ("own_cell_channel", "relative_coords",
+                                                 "front_cell")
                                      if getattr(net, n)] + [f"position/{net.position_scale}"]
     return (f"training {config.env} ({settings}; * = override) with {config.method}, "
             f"{config.total_steps:,} steps, {config.num_envs} envs x {config.rollout_len}, "
