@@ -1,10 +1,9 @@
 """Run directories written before MADDPG's settings were grouped (config.json with flat
 maddpg_* keys, and options since removed, off) still read, resume and evaluate.
 
-tests/data/old-run-maddpg is a tiny MADDPG run (`jaxja train --preset tiny --env Meetup
---method maddpg --seeds 2 --maddpg-batch-size 64 --total-steps 384`) written by that older
-version, with its checkpoint after chunk 2 of 3 and all three chunks' metrics: resuming it
-must recompute chunk 3 exactly as the older version did.
+tests/data/old-run-ippo is a tiny run (`jaxja train --preset tiny --env Meetup --method ippo
+--seeds 2`) written by that older version, with its checkpoint after chunk 1 of 2 and both
+chunks' metrics: resuming it must recompute chunk 2 exactly as the older version did.
 """
 
 import csv
@@ -21,7 +20,7 @@ from jaxja.config import TrainConfig
 from jaxja.run import rundir
 from jaxja.run.finished import evaluate_run
 
-OLD = pathlib.Path(__file__).resolve().parents[1] / "data" / "old-run-maddpg"
+OLD = pathlib.Path(__file__).resolve().parents[1] / "data" / "old-run-ippo"
 pytestmark = pytest.mark.xdist_group("old_runs")
 
 
@@ -32,11 +31,12 @@ def _rows(path):
 
 def test_the_old_config_has_flat_keys_and_reads_into_the_nested_settings():
     flat = json.loads((OLD / "config.json").read_text())
-    assert flat["maddpg_batch_size"] == 64 and "maddpg" not in flat
+    assert flat["maddpg_batch_size"] == 1024 and "maddpg" not in flat
     assert flat["maddpg_n_step"] == 1 and flat["maddpg_ent_coef"] == 0.0  # removed, off
     config, seeds, seed = rundir.read_config(OLD)
     assert (seeds, seed) == (2, 0)
-    assert config.maddpg.batch_size == 64 and config.maddpg.lr == flat["maddpg_lr"]
+    assert config.maddpg.batch_size == 1024 and config.maddpg.lr == flat["maddpg_lr"]
+    assert config.method == "ippo" and config.total_steps == 256
     assert config.maddpg.critic == flat["maddpg_critic"]
     assert TrainConfig.from_dict(config.to_dict()) == config  # the new form round-trips
 
@@ -56,6 +56,6 @@ def test_the_old_run_resumes_to_the_older_versions_metrics(tmp_path):
     subprocess.run([sys.executable, "-m", "jaxja", "train", "--out", str(run_dir), "--resume",
                     "--no-progress", "--no-attention"], check=True, env=env,
                    capture_output=True)
-    assert _rows(run_dir / "metrics.csv") == old_rows  # chunk 3 recomputed, bitwise
+    assert _rows(run_dir / "metrics.csv") == old_rows  # chunk 2 recomputed, bitwise
     result = evaluate_run(run_dir, episodes=2)
-    assert result["env_steps"] == 384 and len(result["per_seed"]["eval_return"]) == 2
+    assert result["env_steps"] == 256 and len(result["per_seed"]["eval_return"]) == 2
