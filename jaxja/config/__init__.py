@@ -7,6 +7,7 @@ from jaxja.config.presets import (
     PRESETS,
     SEEING_SMALL_NET,
     SMALL_NET,
+    TASK_SMALL_NET,
     describe,
     preset,
     preset_settings,
@@ -19,4 +20,5 @@ from jaxja.config.train import (
 )
 
 __all__ = ["AGGREGATIONS", "DIVERGENCES", "METHODS", "PRESETS", "PRESET_ENVS", "NetConfig",
-           "SEEING_SMALL_NET", "SMALL_NET", "TrainConfig", "describe", "preset", "preset_settings"]
+           "SEEING_SMALL_NET", "SMALL_NET", "TASK_SMALL_NET", "TrainConfig", "describe",
+           "preset", "preset_settings"]

@@ -36,18 +36,35 @@ PRESETS: dict[str, dict[str, Any]] = {
 SEEING_SMALL_NET = dataclasses.replace(SMALL_NET, image_encoding="onehot", own_cell_channel=True,
                                        relative_coords=True, position_scale="grid")
 
+# The seeing inputs and the cell in front of the agent among the scalar inputs, through a wider
+# scalar layer (16 units: the front cell alone is 21 one-hot inputs). Without the front cell
+# ColorGather's greedy policy never learned to pick up the coin it faces (docs/learning.md).
+TASK_SMALL_NET = dataclasses.replace(SEEING_SMALL_NET, front_cell=True, scalar_fc=16)
+
 # Per-env settings a preset adds for the env it trains, on top of PRESETS[name] (a caller's
-# settings still override them). `small` on Meetup: an 8x8 grid (6x6 layouts are crowded and
-# often unsolvable), the reward measured to the current target (no target-switch spikes), the
-# input options above, 64 envs per update, and 1M steps (docs/meetup-learning.md). The
-# original's behaviour is one flag away: --env-arg distance_reward=previous_target and
-# --net-arg image_encoding=raw ... (or --preset paper).
+# settings still override them), measured in docs/learning.md and docs/meetup-learning.md.
+# `small` on Meetup: an 8x8 grid (6x6 layouts are crowded and often unsolvable), the reward
+# measured to the current target (no target-switch spikes), the seeing inputs, 64 envs per
+# update, and 1M steps. On StagHunt, ColorGather and TaskList: the paper's 8x8 (StagHunt's 6x6
+# puts 2 agents, 2 stags and 3 plants on 16 free cells), the seeing inputs with the front cell,
+# 64 envs, each task's budget. The original's behaviour is one flag away: --env-arg
+# distance_reward=previous_target, --image-encoding raw ... (or --preset paper).
+_TASK = dict(net=TASK_SMALL_NET, num_envs=64, rollout_len=32, num_minibatches=2,
+             eval_episodes=16, ent_coef=0.005)
+_TASKLIST = dict(_TASK, env_overrides=(("size", 8),), total_steps=1_966_080, eval_every=81_920)
 PRESET_ENVS: dict[str, dict[str, dict[str, Any]]] = {
     "small": {
         "Meetup": dict(env_overrides=(("distance_reward", "current_target"), ("size", 8)),
                        net=SEEING_SMALL_NET, num_envs=64, rollout_len=32, num_minibatches=2,
                        total_steps=1_000_000, eval_every=81_920, eval_episodes=16,
                        ent_coef=0.005),
+        "StagHunt": dict(_TASK, env_overrides=(("size", 8),), total_steps=983_040,
+                         eval_every=40_960),
+        "ColorGather": dict(_TASK, env_overrides=(("size", 8),), total_steps=491_520,
+                            eval_every=40_960),
+        "TaskList": _TASKLIST,
+        # the novices of section 5.3 need the experts' network (a TaskList run's)
+        "TaskList-Experts": _TASKLIST,
     },
 }
 

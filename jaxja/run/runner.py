@@ -8,6 +8,7 @@ that a crash, a full disk, a signal or a second process never damages what is th
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import pathlib
@@ -20,6 +21,7 @@ import jax
 import numpy as np
 from tqdm.auto import tqdm
 
+from jaxja.algos.evaluation import random_policy_return
 from jaxja.algos.hparams import check_row_settings, hparams
 from jaxja.algos.hparams import stack as stack_hparams
 from jaxja.algos.methods import make_learner
@@ -258,12 +260,23 @@ class Run:
         rundir.append_rows(self.out / "metrics.csv", names, rows, chunk)
 
     def plot(self) -> pathlib.Path:
+        """curves.png: every metric's mean over seeds (+-1 std), the greedy return beside the
+        uniform random policy's (dashed, 64 episodes)."""
         path = self.out / "curves.png"
         rows = read_metrics(self.out / "metrics.csv")
+        random = _random_return(self.learner.env)
         with rundir.writing(path):
             plot_runs({self.config.method: rows}, path,
-                      title=f"{self.config.env}: {self.num_seeds} seed(s)")
+                      title=f"{self.config.env}: {self.num_seeds} seed(s)",
+                      baselines={"eval_return": random})
         return path
+
+
+@functools.cache
+def _random_return(env: Any) -> float:
+    """The uniform random policy's mean return on `env` (64 episodes; once per env)."""
+    return float(jax.jit(random_policy_return, static_argnums=(0, 2))(
+        env, jax.random.PRNGKey(0), 64))
 
 
 def _parse_run(found: str) -> tuple[TrainConfig, int, int, list[dict[str, Any]] | None]:

@@ -114,13 +114,18 @@ def test_bad_options_are_refused(field, value):
 
 
 def test_small_preset_on_meetup_and_elsewhere_paper_unchanged():
-    from jaxja.config import SMALL_NET, describe, preset
+    from jaxja.config import SMALL_NET, TASK_SMALL_NET, describe, preset
 
     cfg = preset("small", env="Meetup")
     assert dict(cfg.env_overrides) == {"size": 8, "distance_reward": "current_target"}
     assert cfg.net.image_encoding == "onehot" and cfg.net.relative_coords
     assert "size=8*" in describe(cfg) and "distance_reward=current_target*" in describe(cfg)
-    other = preset("small", env="StagHunt")
+    for task in ("StagHunt", "ColorGather"):
+        cfg = preset("small", env=task)
+        assert dict(cfg.env_overrides) == {"size": 8} and cfg.net == TASK_SMALL_NET
+    assert TASK_SMALL_NET.front_cell and TASK_SMALL_NET.scalar_fc == 16
+    assert preset("small", env="TaskList-Experts").net == preset("small", env="TaskList").net
+    other = preset("small", env="Empty")
     assert dict(other.env_overrides) == {"size": 6} and other.net == SMALL_NET
     assert preset("paper").net == NetConfig() and NetConfig().image_encoding == "raw"
 

@@ -8,7 +8,7 @@ import pytest
 from jaxja.algos.evaluation import random_policy_return
 from jaxja.algos.hparams import hparams
 from jaxja.algos.ppo import make_ppo
-from jaxja.config import preset
+from jaxja.config import SMALL_NET, preset
 from tests.full_opt import compiled
 
 # One worker runs the three in turn: attention and ja are then one compiled program (their
@@ -20,7 +20,8 @@ pytestmark = pytest.mark.xdist_group("test_learning")
 @pytest.mark.parametrize("method", ["ippo", "attention", "ja"])
 def test_short_run_beats_the_random_policy(method):
     cfg = preset("small", env="StagHunt", method=method, total_steps=65_536, num_envs=32,
-                 rollout_len=32, num_minibatches=2, eval_every=16_384, lr=1e-3)
+                 rollout_len=32, num_minibatches=2, eval_every=16_384, lr=1e-3,
+                 env_overrides=(("size", 6),), net=SMALL_NET, eval_episodes=10, ent_coef=0.01)
     learner = make_ppo(cfg)
     random_return = float(jax.jit(random_policy_return, static_argnums=(0, 2))(
         learner.env, jax.random.PRNGKey(7), 64))
