@@ -115,7 +115,7 @@ def judge(task: str, out: pathlib.Path, seen: dict[int, float], bars: dict[str, 
                                         sorted(set(bars) | {"eval_return"})
                                         if k in means[last]}},
         "curve": {s: {k: round(m[k], 3) for k in bars if k in m} for s, m in means.items()},
-        "seconds_at": seen, "run": str(out),
+        "seconds_at": seen,
     }
 
 
