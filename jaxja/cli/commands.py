@@ -144,7 +144,7 @@ def _add_run_flags(p: argparse.ArgumentParser, what: str) -> None:
 
 
 def _add_process_flags(p: argparse.ArgumentParser) -> None:
-    g = p.add_argument_group("several processes or hosts (jax.distributed; README: Devices)")
+    g = p.add_argument_group("several processes or hosts (jax.distributed; docs/scaling.md)")
     g.add_argument("--coordinator", default=None, metavar="HOST:PORT",
                    help="process 0's address; every process of the run gets the same flags "
                    "but its own --process-id (or JAXJA_COORDINATOR; 'auto': SLURM, Open MPI "
