@@ -15,8 +15,7 @@ import jax
 import numpy as np
 
 from jaxja.config import TrainConfig
-from jaxja.config.maddpg import FIELDS as MADDPG_FIELDS
-from jaxja.config.maddpg import PREFIX
+from jaxja.config.maddpg import maddpg_field
 
 # The settings each learner reads as traced values (everything else shapes the program).
 PPO_SETTINGS = ("lr", "gamma", "gae_lambda", "clip_eps", "vf_coef", "ent_coef",
@@ -44,9 +43,8 @@ def hparams(config: TrainConfig, rows: int | None = None) -> dict[str, np.ndarra
 
 def get_setting(config: TrainConfig, name: str) -> Any:
     """A setting by its flat name: maddpg_<field> reads config.maddpg.<field>."""
-    if name.startswith(PREFIX) and name[len(PREFIX):] in MADDPG_FIELDS:
-        return getattr(config.maddpg, name[len(PREFIX):])
-    return getattr(config, name)
+    field = maddpg_field(name)
+    return getattr(config.maddpg, field) if field else getattr(config, name)
 
 
 def stack(rows: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
@@ -59,10 +57,8 @@ def with_hparams(config: TrainConfig, hp: HParams | None) -> TrainConfig:
     validation: they are tracers); `hp=None` keeps its own numbers as constants."""
     out, maddpg = copy.copy(config), copy.copy(config.maddpg)
     for k, v in (hp or {}).items():
-        if k.startswith(PREFIX) and k[len(PREFIX):] in MADDPG_FIELDS:
-            object.__setattr__(maddpg, k[len(PREFIX):], v)
-        else:
-            object.__setattr__(out, k, v)
+        field = maddpg_field(k)
+        object.__setattr__(maddpg if field else out, field or k, v)
     object.__setattr__(out, "maddpg", maddpg)
     return out
 

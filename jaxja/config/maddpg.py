@@ -78,18 +78,25 @@ FIELDS = tuple(f.name for f in dataclasses.fields(MaddpgConfig))
 REMOVED = {"n_step": 1, "critic_scale": 1, "advantage_alpha": 0.0, "ent_coef": 0.0}
 
 
+def maddpg_field(name: str) -> str | None:
+    """The MaddpgConfig field a flat name (maddpg_<field>) stands for, or None."""
+    field = name[len(PREFIX):] if name.startswith(PREFIX) else None
+    return field if field in FIELDS else None
+
+
 def split_flat(values: dict) -> tuple[dict, dict]:
     """(the other settings, MADDPG's as fields) from flat settings with maddpg_<field> keys;
     a removed option is dropped where it is off and refused otherwise."""
     rest, maddpg = {}, {}
     for key, value in values.items():
-        field = key[len(PREFIX):] if key.startswith(PREFIX) else None
-        if field in FIELDS:
+        field = maddpg_field(key)
+        removed = key[len(PREFIX):] if key.startswith(PREFIX) else None
+        if field:
             maddpg[field] = value
-        elif field in REMOVED:
-            if value != REMOVED[field]:
+        elif removed in REMOVED:
+            if value != REMOVED[removed]:
                 raise ValueError(f"{key}={value!r}: this option was removed (docs/notes.md "
-                                 f"records what it gave); only {key}={REMOVED[field]!r} (off) "
+                                 f"records what it gave); only {key}={REMOVED[removed]!r} (off) "
                                  "is read")
         else:
             rest[key] = value
