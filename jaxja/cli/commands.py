@@ -23,7 +23,9 @@ from jaxja.config.flags import add_flags, given
 from jaxja.config.maddpg import PREFIX as MADDPG_PREFIX
 from jaxja.config.maddpg import MaddpgConfig
 from jaxja.config.net import NetConfig
+from jaxja.run.distributed import LOST_EXIT_CODE, multi_process
 from jaxja.run.distributed import is_writer as run_writes
+from jaxja.run.distributed import lost_process_message as _lost_process_message
 from jaxja.run.interrupts import RunInterrupted
 from jaxja.run.rundir import DiskFullError
 from jaxja_envs.overrides import parse_overrides
@@ -335,20 +337,33 @@ def main(argv: list[str] | None = None) -> int:
         {"train": _train, "sweep": _sweep, "eval": _eval, "attention": _attention, "plot": _plot,
          "reproduce": _reproduce}[
             args.command](args)
-    except (ValueError, TypeError, FileExistsError, FileNotFoundError) as err:
-        print(f"jaxja {args.command}: error: {err}", file=sys.stderr)
-        return 2
-    except RuntimeError as err:  # RunDirError (a full disk too), NonFiniteLossError
-        print(f"jaxja {args.command}: error: {err}", file=sys.stderr)
-        if isinstance(err, DiskFullError):  # orbax's threads may still hold failed writes
-            _exit_now(1)
-        return 1
     except RunInterrupted as stop:
         print(f"\njaxja {args.command}: {stop}", file=sys.stderr)
-        if stop.busy:  # a compiled call is still running in a worker thread: do not wait
+        # A compiled call still running in a worker thread, or the other processes of the
+        # run (which stop on their own once this one is gone): do not wait for them.
+        if stop.busy or multi_process():
             _exit_now(stop.exit_code)
         return stop.exit_code
+    except Exception as err:
+        return _report(args.command, err)
     return 0
+
+
+def _report(command: str, err: Exception) -> int:
+    """The one-line error of a failed command and its exit status (errors of other kinds
+    propagate with their traceback: they are bugs)."""
+    lost = _lost_process_message(err)
+    if lost:  # the exit's shutdown barrier would wait for the lost process, then abort
+        print(f"jaxja {command}: error: {lost}", file=sys.stderr)
+        _exit_now(LOST_EXIT_CODE)
+    usage = isinstance(err, (ValueError, TypeError, FileExistsError, FileNotFoundError))
+    if not usage and not isinstance(err, RuntimeError):
+        raise err
+    print(f"jaxja {command}: error: {err}", file=sys.stderr)
+    if isinstance(err, DiskFullError):  # orbax's threads may still hold failed writes
+        _exit_now(1)
+    # RunDirError (a full disk too) and NonFiniteLossError are RuntimeErrors
+    return 2 if usage else 1
 
 
 def _exit_now(code: int) -> None:

@@ -13,12 +13,22 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 from collections.abc import Callable
 from typing import Any
 
 import jax
 import numpy as np
 from jax.experimental import multihost_utils
+
+# The coordination service's clocks: a process that sends no heartbeat for HEARTBEAT_TIMEOUT_S
+# is dead to the others (JAX then ends them: a hung or unreachable process), and at a normal
+# exit a process waits at most SHUTDOWN_TIMEOUT_S for the others to exit too. A process that
+# dies outright closes its connections, and the others' next collective fails at once.
+HEARTBEAT_TIMEOUT_S = 30
+SHUTDOWN_TIMEOUT_S = 30
+# The exit status of a process whose peer was lost.
+LOST_EXIT_CODE = 3
 
 # The environment variables a launcher can set instead of the flags.
 ENV_VARS = {"coordinator": "JAXJA_COORDINATOR", "num_processes": "JAXJA_NUM_PROCESSES",
@@ -72,10 +82,26 @@ def initialize(coordinator: str | None, num_processes: int | None = None,
     if jax.config.jax_platforms in (None, "", "cpu") or "cpu" in str(jax.config.jax_platforms):
         # CPU devices of different processes talk through gloo (XLA's default has none).
         jax.config.update("jax_cpu_collectives_implementation", "gloo")
+    clocks = dict(heartbeat_timeout_seconds=HEARTBEAT_TIMEOUT_S,
+                  shutdown_timeout_seconds=SHUTDOWN_TIMEOUT_S)
     if coordinator == "auto":
-        jax.distributed.initialize()
+        jax.distributed.initialize(**clocks)
     else:
-        jax.distributed.initialize(coordinator, num_processes, process_id)
+        jax.distributed.initialize(coordinator, num_processes, process_id, **clocks)
+
+
+def lost_process_message(err: BaseException) -> str | None:
+    """One line for an error that says another process of the run is gone (a collective
+    whose connection to it broke: killed, out of memory, its host lost), else None."""
+    if "Gloo" not in str(err) or not jax.distributed.is_initialized() or not multi_process():
+        return None
+    count, me = jax.process_count(), jax.process_index()
+    address = re.search(r"\[([^\]\s/]+)\]:\d+", str(err))
+    where = f" (at {address.group(1)})" if address else ""
+    lost = f"process {1 - me} of 2{where}" if count == 2 else f"a process of {count}{where}"
+    return (f"lost {lost}: its connection closed (killed, out of memory or its host gone), "
+            f"so process {me} stopped too. The run directory keeps every finished chunk: "
+            f"start all {count} processes again with --resume")
 
 
 def multi_process() -> bool:

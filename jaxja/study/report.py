@@ -12,6 +12,7 @@ from typing import Any
 
 import jax
 
+from jaxja.run import rundir
 from jaxja.study.claims import Section
 from jaxja.study.matrix import CLAIMS, Budget, RunSpec
 from jaxja.study.stats import mean_std, per_seed
@@ -55,11 +56,11 @@ def write_report(out: pathlib.Path, budget: Budget, specs: dict[str, RunSpec],
               "are in each run's config.json); greedy evaluation as in the paper.", ""]
     lines += run_table(specs, budget.preset)
     path = out / "REPORT.md"
-    path.write_text("\n".join(lines) + "\n")
+    rundir.replace_text(path, "\n".join(lines) + "\n")  # a kill leaves the old or the new
     results = {"budget": dataclasses.asdict(budget), "seconds": seconds,
                "claims": {c: _jsonable(dataclasses.asdict(s)) for c, s in sections.items()},
                "missing": missing, "runs": {n: _run_summary(out, s) for n, s in specs.items()}}
-    (out / "results.json").write_text(json.dumps(results, indent=1))
+    rundir.replace_text(out / "results.json", json.dumps(results, indent=1))
     return path
 
 
