@@ -71,11 +71,15 @@ PRESET_ENVS: dict[str, dict[str, dict[str, Any]]] = {
 
 def preset_settings(name: str, env: str | None = None,
                     method: str | None = None) -> dict[str, Any]:
-    """The settings preset `name` gives for `env` (default: TrainConfig's env) and `method`."""
+    """The settings preset `name` gives for `env` (default: TrainConfig's env; a variant
+    without settings of its own gets its base env's) and `method`."""
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r}: allowed {', '.join(PRESETS)}")
     env = TrainConfig.env if env is None else env
-    return {**PRESETS[name], **PRESET_ENVS.get(name, {}).get(env, {})}
+    per_env = PRESET_ENVS.get(name, {})
+    # a variant (StagHunt-NoStag, Meetup-Cluttered, ...) trains as its base env does
+    own = per_env.get(env, per_env.get(env.split("-")[0], {}))
+    return {**PRESETS[name], **own}
 
 
 def preset(name: str, **overrides: Any) -> TrainConfig:

@@ -54,6 +54,9 @@ class Context:
         return measures.cached(self.out / "evals" / f"random-{cfg.env}-{name}.json",
                                lambda: {"return": measures.random_return(cfg)})["return"]
 
+    def compare(self, a: np.ndarray, b: np.ndarray) -> stats.Comparison:
+        return stats.compare(a, b, reps=self.budget.bootstrap_reps)
+
     def figure(self, name: str) -> pathlib.Path:
         (self.out / "figures").mkdir(parents=True, exist_ok=True)
         return self.out / "figures" / name
@@ -71,6 +74,29 @@ def _curves(ctx: Context, names: tuple[str, ...], panels: tuple[tuple[str, str],
     return f"figures/{file}"
 
 
+def _iqm_figure(ctx: Context, names: tuple[str, ...], key: str, label: str, file: str,
+                title: str) -> str:
+    """Sample-efficiency curves: the IQM over seeds at each evaluation point, with its 95%
+    stratified-bootstrap interval (rliable)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 3.5), dpi=80)
+    for n in names:
+        steps, (iqm, low, high) = stats.iqm_curves(ctx.rows(n), key, ctx.budget.bootstrap_reps)
+        line, = ax.plot(steps, iqm, label=_label(n))
+        ax.fill_between(steps, low, high, color=line.get_color(), alpha=0.2)
+    ax.set_xlabel("env steps")
+    ax.set_ylabel(f"IQM {label}")
+    ax.set_title(f"{title}: IQM over {ctx.specs[names[0]].seeds} seeds, 95% CI", fontsize=9)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(ctx.figure(file))
+    plt.close(fig)
+    return f"figures/{file}"
+
+
 def _pairs(ctx: Context, names: tuple[str, ...], key: str,
            last: int | None = None) -> tuple[list[str], list[str]]:
     """Each consecutive pair compared up to the last step both reached: (signs, lines)."""
@@ -79,13 +105,18 @@ def _pairs(ctx: Context, names: tuple[str, ...], key: str,
         upto = min(stats.last_step(ctx.rows(a)), stats.last_step(ctx.rows(b)))
         va = stats.per_seed(ctx.rows(a), key, upto, last)
         vb = stats.per_seed(ctx.rows(b), key, upto, last)
-        sign, diff, se = stats.compare(va, vb)
-        signs.append(sign)
-        lines.append(f"| {_label(a)} vs {_label(b)} | {upto:,.0f} | {stats.fmt(va)} | "
-                     f"{stats.fmt(vb)} | {diff:+.2f} ± {se:.2f} | {sign} |")
-    head = ["| pair | up to step | first | second | difference ± s.e. | result |",
-            "|---|---|---|---|---|---|"]
+        c = ctx.compare(va, vb)
+        signs.append(c.sign)
+        p, lo, hi = c.improvement
+        lines.append(f"| {_label(a)} vs {_label(b)} | {upto:,.0f} | {_iqm(c.iqm_a)} | "
+                     f"{_iqm(c.iqm_b)} | {p:.2f} [{lo:.2f}, {hi:.2f}] | {c.sign} |")
+    head = ["| pair | up to step | first: IQM [95% CI] | second: IQM [95% CI] | "
+            "P(first > second) [95% CI] | result |", "|---|---|---|---|---|---|"]
     return signs, head + lines
+
+
+def _iqm(x: tuple[float, float, float]) -> str:
+    return f"{x[0]:.2f} [{x[1]:.2f}, {x[2]:.2f}]"
 
 
 def _finals(ctx: Context, names: tuple[str, ...], keys: tuple[str, ...]) -> list[str]:
@@ -119,6 +150,8 @@ def meetup(ctx: Context) -> Section:
               ("eval_length", "episode length"), ("eval_stoch_return", "stochastic return"),
               ("eval_stoch_meetings", "meetings (stochastic)"))
     fig = _curves(ctx, names, panels, "meetup.png", "Meetup", baseline=names[0])
+    iqm = _iqm_figure(ctx, names, "eval_meetings", "meetings per episode", "meetup-iqm.png",
+                      "Meetup")
     signs, pairs = _pairs(ctx, names, "eval_return")
     meet_signs, meet_pairs = _pairs(ctx, names, "eval_meetings")
     lines = _finals(ctx, names, ("eval_return", "eval_meetings", "eval_length",
@@ -133,7 +166,7 @@ def meetup(ctx: Context) -> Section:
                     "ja learns fastest, then attention without the bonus, then MADDPG, then "
                     "independent PPO.", lines, verdict,
                     f"greedy return, pairs in order: {' '.join(signs)} (> holds, ~ not told "
-                    f"apart, < reversed); meetings: {' '.join(meet_signs)}", [fig])
+                    f"apart, < reversed); meetings: {' '.join(meet_signs)}", [fig, iqm])
 
 
 def staghunt(ctx: Context) -> Section:
@@ -141,14 +174,15 @@ def staghunt(ctx: Context) -> Section:
     panels = (("eval_stags_hunted", "stags hunted per episode"),
               ("eval_return", "greedy return"), ("eval_stoch_stags_hunted", "stags (stochastic)"))
     fig = _curves(ctx, names, panels, "staghunt.png", "StagHunt", baseline=names[0])
+    iqm = _iqm_figure(ctx, names, "eval_stags_hunted", "stags per episode",
+                      "staghunt-iqm.png", "StagHunt")
     ja = stats.per_seed(ctx.rows(names[0]), "eval_stags_hunted", last=3)
     signs, lines = [], _finals(ctx, names, ("eval_stags_hunted", "eval_return",
                                             "eval_stoch_stags_hunted")) + [""]
     for other in names[1:]:
-        sign, diff, se = stats.compare(
-            ja, stats.per_seed(ctx.rows(other), "eval_stags_hunted", last=3))
-        signs.append(sign)
-        lines.append(f"- ja vs {_label(other)}: stags {diff:+.2f} ± {se:.2f} ({sign})")
+        c = ctx.compare(ja, stats.per_seed(ctx.rows(other), "eval_stags_hunted", last=3))
+        signs.append(c.sign)
+        lines.append(f"- ja vs {_label(other)}, stags: {c.text()}")
     verdict = stats.ordered_verdict(signs)
     if verdict == stats.INCONCLUSIVE and np.mean(ja) < 0.1:
         why = "no method hunts the stag at this budget"
@@ -156,20 +190,22 @@ def staghunt(ctx: Context) -> Section:
         why = f"ja against each other method (last 3 evaluations): {' '.join(signs)}"
     return _section(ctx, "staghunt", "StagHunt: only ja learns to hunt the stag (5.1)",
                     "only agents with the joint-attention bonus learn to hunt the stag "
-                    "together.", lines, verdict, why, [fig])
+                    "together.", lines, verdict, why, [fig, iqm])
 
 
 def colorgather(ctx: Context) -> Section:
     names = claim_runs("colorgather")
     panels = (("eval_return", "greedy return"), ("eval_coins_collected", "coins collected"))
     fig = _curves(ctx, names, panels, "colorgather.png", "ColorGather", baseline=names[0])
+    iqm = _iqm_figure(ctx, names, "eval_return", "greedy return", "colorgather-iqm.png",
+                      "ColorGather")
     ja, att = (stats.per_seed(ctx.rows(n), "eval_return", last=3) for n in names)
-    sign, diff, se = stats.compare(ja, att)
+    c = ctx.compare(ja, att)
     rnd = ctx.random(names[0])
     learned = min(np.mean(ja), np.mean(att)) > rnd
     lines = _finals(ctx, names, ("eval_return", "eval_coins_collected")) + [
-        "", f"Random policy: {rnd:.2f}. ja minus attention: {diff:+.2f} ± {se:.2f} ({sign})."]
-    if sign != stats.SAME:
+        "", f"Random policy: {rnd:.2f}. ja vs attention: {c.text()}."]
+    if c.sign != stats.SAME:
         verdict, why = stats.NOT_REPRODUCED, "ja and attention differ beyond seed noise"
     elif not learned:
         verdict, why = stats.INCONCLUSIVE, "not told apart, but not above the random policy"
@@ -177,10 +213,13 @@ def colorgather(ctx: Context) -> Section:
         verdict, why = stats.REPRODUCED, "not told apart, both above the random policy"
     return _section(ctx, "colorgather", "ColorGather: ja about equal to attention (5.1)",
                     "the bonus neither helps nor hurts much in ColorGather.", lines, verdict,
-                    why, [fig])
+                    why, [fig, iqm])
 
 
 def attention(ctx: Context) -> Section:
+    """On the tasks where attending together matters (Meetup, StagHunt): ja against
+    attention, by the steps where all agents' top cell is one cell and by the mean pairwise
+    JSD of their maps."""
     from jaxja.study.pictures import attention_pictures
 
     names = claim_runs("attention")
@@ -189,24 +228,27 @@ def attention(ctx: Context) -> Section:
                               lambda n=n: measures.mutual_attention(run_dir(ctx.out, n),
                                                                     episodes))
            for n in names}
-    ja, att = (got[n] for n in names)
-    s_top, d_top, e_top = stats.compare(np.array(ja["shared_top_cell"]),
-                                        np.array(att["shared_top_cell"]))
-    s_jsd, d_jsd, e_jsd = stats.compare(np.array(att["jsd"]), np.array(ja["jsd"]))
     lines = ["| run | steps where all agents' top cell is the same | mean pairwise JSD |",
              "|---|---|---|"] + [
-        f"| {_label(n)} | {stats.fmt(np.array(got[n]['shared_top_cell']))} | "
+        f"| {n} | {stats.fmt(np.array(got[n]['shared_top_cell']))} | "
         f"{stats.fmt(np.array(got[n]['jsd']), 3)} |" for n in names] + [
-        "", f"Over {episodes} greedy episodes per seed. ja minus attention, shared top cell: "
-        f"{d_top:+.3f} ± {e_top:.3f} ({s_top}); attention minus ja, JSD: {d_jsd:+.3f} ± "
-        f"{e_jsd:.3f} ({s_jsd})."]
+        "", f"Over {episodes} greedy episodes per seed.", ""]
+    signs = []
+    for ja, att in zip(names[::2], names[1::2], strict=True):
+        top = ctx.compare(np.array(got[ja]["shared_top_cell"]),
+                          np.array(got[att]["shared_top_cell"]))
+        jsd = ctx.compare(np.array(got[att]["jsd"]), np.array(got[ja]["jsd"]))
+        signs += [top.sign, jsd.sign]
+        env = ja.split("-")[0]
+        lines += [f"- {env}, ja vs attention, shared top cell: {top.text(3)}",
+                  f"- {env}, attention vs ja, JSD: {jsd.text(3)}"]
     figures = attention_pictures(ctx.out, names, ctx.figure)
     return _section(ctx, "attention", "Attention maps: ja agents attend to the same cells "
                     "(Figure 4)", "agents trained with the bonus attend to the same elements "
-                    "more than agents with attention alone.", lines,
-                    stats.ordered_verdict([s_top, s_jsd]),
-                    f"shared top cell {s_top}, lower divergence {s_jsd}", figures,
-                    {"mutual": got})
+                    "more than agents with attention alone (Meetup and StagHunt).", lines,
+                    stats.ordered_verdict(signs),
+                    f"per env, shared top cell then lower divergence: {' '.join(signs)}",
+                    figures, {"mutual": got})
 
 
 def generalisation(ctx: Context) -> Section:
@@ -226,10 +268,9 @@ def generalisation(ctx: Context) -> Section:
         for other in names[1:]:
             theirs = _mean_over_variants(table[other])
             if ja is not None and theirs is not None:
-                sign, diff, se = stats.compare(ja, theirs)
-                signs.append(sign)
-                lines.append(f"- {env}, ja vs {_label(other)} over the variants: "
-                             f"{diff:+.2f} ± {se:.2f} ({sign})")
+                c = ctx.compare(ja, theirs)
+                signs.append(c.sign)
+                lines.append(f"- {env}, ja vs {_label(other)} over the variants: {c.text()}")
         lines.append("")
     return _section(ctx, "generalisation", "Generalisation: zero-shot on the variants (5.2)",
                     f"ja agents do better than the others on unseen variants ({episodes} "
@@ -293,9 +334,9 @@ def divergences(ctx: Context) -> Section:
     for k, v in values.items():
         lines.append(f"- {k}: {stats.fmt(v)}")
     for other in (k for k in values if k != "jsd"):
-        sign, diff, se = stats.compare(values["jsd"], values[other])
-        signs.append(sign)
-        lines.append(f"- jsd minus {other}: {diff:+.2f} ± {se:.2f} ({sign})")
+        c = ctx.compare(values["jsd"], values[other])
+        signs.append(c.sign)
+        lines.append(f"- jsd vs {other}: {c.text()}")
     learned = np.mean(values["jsd"]) > ctx.random(names[0])
     if any(s != stats.SAME for s in signs):
         verdict, why = stats.NOT_REPRODUCED, "a divergence differs beyond seed noise"

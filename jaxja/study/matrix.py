@@ -35,6 +35,7 @@ class Budget:
     sizes: dict[str, int]  # grid sizes per base env where the preset's do not fit
     cost_repeats: int
     variants: int | None = None  # variants evaluated per env (None: all; smoke: 1)
+    bootstrap_reps: int = 2000  # rliable's resamples per interval
     note: str = ""  # what the report says of the budget itself
 
 
@@ -43,20 +44,21 @@ BUDGETS = {
         meetup=256, maddpg_meetup=256, staghunt=256, maddpg_staghunt=256, colorgather=256,
         divergences=256, expert=256, novices=256), eval_every=dict(meetup=128, other=128),
         generalisation_episodes=2, attention_episodes=2, cost_repeats=2,
-        sizes=dict(ColorGather=6, TaskList=6), variants=1,
+        sizes=dict(ColorGather=6, TaskList=6), variants=1, bootstrap_reps=100,
         note="The smoke budget checks the pipeline in minutes: its runs learn nothing and its "
              "verdicts mean nothing."),
-    "cpu": Budget("cpu", "small", seeds=2, steps=dict(
-        meetup=491_520, maddpg_meetup=122_880, staghunt=102_400, maddpg_staghunt=40_960,
-        colorgather=102_400, divergences=163_840, expert=204_800, novices=102_400),
-        eval_every=dict(meetup=40_960, other=20_480), generalisation_episodes=30,
+    # Every method of a comparison trains the same env steps (MADDPG too), on the tasks as
+    # the `small` preset learns them (docs/learning.md): ja reaches Meetup's meetings by
+    # 491,520 steps and ColorGather's return by 81,920; the TaskList expert (seed 0) does the
+    # task list in 0.88 of its greedy episodes at 983,040. StagHunt's stag is not learned.
+    "cpu": Budget("cpu", "small", seeds=3, steps=dict(
+        meetup=491_520, maddpg_meetup=491_520, staghunt=491_520, maddpg_staghunt=491_520,
+        colorgather=245_760, divergences=491_520, expert=983_040, novices=491_520),
+        eval_every=dict(meetup=40_960, other=40_960), generalisation_episodes=30,
         attention_episodes=16, cost_repeats=5, sizes=dict(TaskList=8),
-        note="This budget is too small for the claims whose tasks were not learned in it: "
-             "StagHunt's stag, ColorGather above the random policy and a TaskList expert that "
-             "completes its tasks need more steps (expect 1M or more per run, and 5 seeds for "
-             "the comparisons: `--budget paper` on an accelerator, or the cpu budget's runs "
-             "lengthened once an update is faster); 2 seeds tell apart only large differences. "
-             "ColorGather-Cluttered does not fit this budget's 6x6 grid."),
+        note="3 seeds per run (the expert: 1), each method of a comparison at the same env "
+             "steps. 3 seeds tell apart only differences larger than the spread between "
+             "seeds; the paper's 5 sets of agents at its budget are `--budget paper`."),
     "paper": Budget("paper", "paper", seeds=5, steps=dict(
         meetup=25_000_000, maddpg_meetup=25_000_000, staghunt=25_000_000,
         maddpg_staghunt=25_000_000, colorgather=25_000_000, divergences=25_000_000,
@@ -118,7 +120,7 @@ def claim_runs(claim: str) -> tuple[str, ...]:
         methods = METHOD_ORDER if claim != "colorgather" else ("ja", "attention")
         return tuple(f"{claim}-{m}" for m in methods)
     return {
-        "attention": ("meetup-ja", "meetup-attention"),
+        "attention": ("meetup-ja", "meetup-attention", "staghunt-ja", "staghunt-attention"),
         "generalisation": tuple(f"{c}-{m}" for c in BASE_ENVS for m in METHOD_ORDER
                                 if c != "colorgather" or m in ("ja", "attention")),
         "experts": ("tasklist-expert", "tasklist-novices-ja", "tasklist-novices-attention",

@@ -1,4 +1,4 @@
-"""The study's attention pictures: one greedy Meetup episode of seed 0 of each run."""
+"""The study's attention pictures: one greedy episode of seed 0 of each run."""
 
 from __future__ import annotations
 
@@ -12,14 +12,14 @@ from jaxja.study.execute import run_dir
 
 def attention_pictures(out: pathlib.Path, names: tuple[str, ...],
                        figure: Callable[[str], pathlib.Path]) -> list[str]:
-    """figures/attention-<method>.png for each run; their paths relative to `out`."""
+    """figures/attention-<run>.png for each run; their paths relative to `out`."""
     from jaxja.run.attention_viz import write_attention
     from jaxja.run.finished import load_run, seed_params
 
     paths = []
     for name in names:
         run, state = load_run(run_dir(out, name))
-        file = f"attention-{name.split('-', 1)[1]}.png"
+        file = f"attention-{name}.png"
         write_attention(run.learner.env, run.learner.agents, seed_params(run, state, 0),
                         jax.random.PRNGKey(0), figure(file), overwrite=True,
                         title=f"{run.config.env}, {run.config.method}, seed 0, greedy")

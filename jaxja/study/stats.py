@@ -1,14 +1,17 @@
-"""Numbers over seeds and plain verdicts.
+"""Numbers over seeds and plain verdicts, with rliable's statistics (Agarwal et al., 2021).
 
 A comparison of two methods uses one number per seed (a curve's mean, or its last points):
-a is above b when the difference of the means exceeds twice its standard error, below when
-it is under minus twice that, and not told apart otherwise. With 2 seeds such a test is weak:
-the report says how many seeds each number has.
+the interquartile mean (IQM) of each, with 95% stratified-bootstrap confidence intervals, and
+the probability of improvement P(a > b) with its interval. The verdict: a is above b when the
+interval of P(a > b) lies above 0.5, below when it lies under 0.5, not told apart otherwise.
+The bootstrap's seed is fixed, so a report is reproducible to the digit.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections import defaultdict
+from typing import Any
 
 import numpy as np
 
@@ -41,17 +44,84 @@ def last_step(rows: list[dict[str, float]]) -> float:
     return max(r["env_steps"] for r in rows)
 
 
-def compare(a: np.ndarray, b: np.ndarray) -> tuple[str, float, float]:
-    """(ABOVE, BELOW or SAME, mean difference, its standard error)."""
-    diff = float(np.mean(a) - np.mean(b))
+BOOTSTRAP_REPS = 2000
+CONFIDENCE = 0.95
+
+
+@dataclasses.dataclass(frozen=True)
+class Comparison:
+    """a against b over seeds: each one's IQM and P(a > b), each with its 95% interval."""
+
+    sign: str  # ABOVE, BELOW or SAME
+    iqm_a: tuple[float, float, float]  # point, low, high
+    iqm_b: tuple[float, float, float]
+    improvement: tuple[float, float, float]  # P(a > b): point, low, high
+
+    def text(self, digits: int = 2) -> str:
+        p, lo, hi = self.improvement
+        return (f"IQM {_interval(self.iqm_a, digits)} vs {_interval(self.iqm_b, digits)}, "
+                f"P(first > second) {p:.2f} [{lo:.2f}, {hi:.2f}] ({self.sign})")
+
+
+def _interval(x: tuple[float, float, float], digits: int) -> str:
+    return f"{x[0]:.{digits}f} [{x[1]:.{digits}f}, {x[2]:.{digits}f}]"
+
+
+def _estimates(scores: dict[str, Any], fn: Any, reps: int) -> tuple[dict, dict]:
+    import warnings
+
+    from rliable import library as rly
+
+    # rliable draws its resamples from NumPy's global generator (not from `random_state`):
+    # seeded here and put back after, for the same digits on every call
+    state = np.random.get_state()  # noqa: NPY002
+    np.random.seed(0)  # noqa: NPY002
+    try:
+        with warnings.catch_warnings():  # arch's notice on the RandomState rliable passes
+            warnings.simplefilter("ignore", FutureWarning)
+            return rly.get_interval_estimates(scores, fn, reps=reps,
+                                              confidence_interval_size=CONFIDENCE,
+                                              random_state=np.random.RandomState(0))
+    finally:
+        np.random.set_state(state)  # noqa: NPY002
+
+
+def iqm_interval(x: np.ndarray, reps: int = BOOTSTRAP_REPS) -> tuple[float, float, float]:
+    """The IQM of one number per seed, with its stratified-bootstrap interval."""
+    from rliable import metrics
+
+    x = np.asarray(x, float).reshape(-1, 1)  # runs x tasks (one task)
+    point, ci = _estimates({"x": x}, lambda s: np.array([metrics.aggregate_iqm(s)]), reps)
+    return float(point["x"][0]), float(ci["x"][0, 0]), float(ci["x"][1, 0])
+
+
+def compare(a: np.ndarray, b: np.ndarray, reps: int = BOOTSTRAP_REPS) -> Comparison:
+    """a against b: IQMs and P(a > b) with intervals; the sign from P(a > b)'s interval."""
+    from rliable import metrics
+
+    a, b = (np.asarray(v, float).reshape(-1, 1) for v in (a, b))
+    point, ci = _estimates({"p": (a, b)}, lambda x, y: np.array(
+        [metrics.probability_of_improvement(x, y)]), reps)
+    improvement = (float(point["p"][0]), float(ci["p"][0, 0]), float(ci["p"][1, 0]))
+    sign = ABOVE if improvement[1] > 0.5 else BELOW if improvement[2] < 0.5 else SAME
     if len(a) < 2 or len(b) < 2:
-        return SAME, diff, float("nan")
-    se = float(np.sqrt(np.var(a, ddof=1) / len(a) + np.var(b, ddof=1) / len(b)))
-    if diff > 2 * se:
-        return ABOVE, diff, se
-    if diff < -2 * se:
-        return BELOW, diff, se
-    return SAME, diff, se
+        sign = SAME  # one seed tells nothing apart
+    return Comparison(sign, iqm_interval(a, reps), iqm_interval(b, reps), improvement)
+
+
+def iqm_curves(rows: list[dict[str, float]], key: str,
+               reps: int = BOOTSTRAP_REPS) -> tuple[np.ndarray, np.ndarray]:
+    """(env steps, [3, steps]: IQM over seeds at each evaluation point, its interval's low and
+    high); the seeds' curves are cut to the steps all of them reached."""
+    from rliable import metrics
+
+    curves = seed_curves(rows, key)
+    n = min(len(v) for _, v in curves.values())
+    steps = next(iter(curves.values()))[0][:n]
+    scores = np.stack([v[:n] for _, v in curves.values()])[:, None, :]  # runs x task x steps
+    point, ci = _estimates({"x": scores}, lambda s: np.array(
+        [metrics.aggregate_iqm(s[..., j]) for j in range(s.shape[-1])]), reps)
+    return steps, np.stack([point["x"], ci["x"][0], ci["x"][1]])
 
 
 def ordered_verdict(signs: list[str]) -> str:

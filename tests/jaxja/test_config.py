@@ -41,3 +41,13 @@ def test_ja_needs_two_agents():
 def test_unknown_preset():
     with pytest.raises(ValueError, match="unknown preset"):
         preset("huge")
+
+
+def test_a_variant_trains_with_its_base_envs_preset_settings():
+    base = preset("small", env="StagHunt", method="ja")
+    for variant in ("StagHunt-AllStags", "StagHunt-Cluttered"):
+        cfg = preset("small", env=variant, method="ja").validate()
+        assert cfg.replace(env="StagHunt") == base
+    # an env with settings of its own keeps them
+    assert preset("small", env="TaskList-Experts").total_steps == 1_966_080
+    assert not preset("small", env="MultiGrid-StagHunt-v0").net.front_cell  # no base env

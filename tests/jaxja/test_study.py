@@ -3,6 +3,10 @@ figures and numbers; a second invocation trains nothing), and the pieces its ver
 
 import json
 import pathlib
+import signal
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
@@ -152,17 +156,46 @@ def test_every_claim_run_is_planned_and_experts_come_first():
 
 
 class TestStats:
-    def test_compare_against_a_hand_computed_standard_error(self):
+    def test_the_rliable_figures_match_a_direct_computation(self):
+        rng = np.random.default_rng(3)
+        a, b = rng.normal(1.0, 1.0, 8), rng.normal(0.0, 1.0, 8)
+        c = stats.compare(a, b)
+        # IQM: the mean of the middle half; P(a > b): over all pairs of seeds, ties count half
+        assert c.iqm_a[0] == pytest.approx(np.mean(np.sort(a)[2:6]))
+        assert c.iqm_b[0] == pytest.approx(np.mean(np.sort(b)[2:6]))
+        pairs = (a[:, None] > b[None]) + 0.5 * (a[:, None] == b[None])
+        assert c.improvement[0] == pytest.approx(pairs.mean())
+        # the 95% intervals: percentiles of a plain bootstrap over seeds (one task, so the
+        # stratified bootstrap is the plain one), computed here independently
+        idx_a, idx_b = (rng.integers(0, 8, (20000, 8)) for _ in range(2))
+        boot_iqm = np.mean(np.sort(a[idx_a], axis=1)[:, 2:6], axis=1)
+        boot_p = [((x[:, None] > y[None]) + 0.5 * (x[:, None] == y[None])).mean()
+                  for x, y in zip(a[idx_a[:4000]], b[idx_b[:4000]], strict=True)]
+        for got, boot in ((c.iqm_a, boot_iqm), (c.improvement, boot_p)):
+            # a bootstrap's percentiles are random and jump between few values: bracketed
+            assert np.percentile(boot, 1.5) <= got[1] <= np.percentile(boot, 3.5)
+            assert np.percentile(boot, 96.5) <= got[2] <= np.percentile(boot, 98.5)
+
+    def test_the_verdict_comes_from_the_interval_of_p_improvement(self):
         a, b = np.array([1.0, 1.2, 1.1]), np.array([0.0, 0.1, 0.2])
-        sign, diff, se = stats.compare(a, b)
-        assert diff == pytest.approx(1.0)
-        assert se == pytest.approx(np.sqrt(0.01 / 3 + 0.01 / 3))
-        assert sign == stats.ABOVE
-        assert stats.compare(b, a)[0] == stats.BELOW
-        assert stats.compare(np.array([1.0, 3.0]), np.array([2.0, 2.5]))[0] == stats.SAME
+        c = stats.compare(a, b)
+        assert c.improvement == (1.0, 1.0, 1.0) and c.sign == stats.ABOVE
+        assert stats.compare(b, a).sign == stats.BELOW
+        overlap = stats.compare(np.array([1.0, 3.0, 2.2]), np.array([2.0, 2.5, 1.5]))
+        assert overlap.improvement[1] < 0.5 < overlap.improvement[2]
+        assert overlap.sign == stats.SAME
+        assert stats.compare(a, b) == c  # a fixed bootstrap seed: the same digits each time
 
     def test_one_seed_tells_nothing_apart(self):
-        assert stats.compare(np.array([5.0]), np.array([0.0]))[0] == stats.SAME
+        assert stats.compare(np.array([5.0]), np.array([0.0])).sign == stats.SAME
+
+    def test_iqm_curves_follow_the_evaluation_points(self):
+        rows = [{"seed": s, "env_steps": t, "x": float(s + t)} for s in range(4)
+                for t in (10, 20, 30)]
+        steps, (iqm, low, high) = stats.iqm_curves(rows, "x")
+        np.testing.assert_array_equal(steps, [10, 20, 30])
+        np.testing.assert_allclose(iqm, [11.5, 21.5, 31.5])  # the middle two seeds: 1 and 2
+        assert (low <= iqm).all() and (iqm <= high).all()
 
     def test_ordered_verdict(self):
         assert stats.ordered_verdict([">", ">"]) == stats.REPRODUCED
@@ -208,3 +241,25 @@ def test_report_only_measures_a_partial_claim_on_its_finished_runs(smoke, tmp_pa
     assert meetup["verdict"] != stats.REPRODUCED
     assert "| ippo |" not in "\n".join(meetup["lines"])
     assert chunks_done(run_dir(part, "meetup-ippo")) == 1  # not trained further
+
+
+@pytest.mark.slow
+def test_a_study_killed_during_a_run_resumes_to_the_same_numbers(smoke, tmp_path):
+    out, only = tmp_path / "study", ["--budget", "smoke", "--only", "divergences"]
+    proc = subprocess.Popen([sys.executable, "-m", "jaxja", "reproduce", "--out", str(out),
+                             "--no-progress", *only],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    t0 = time.time()
+    while proc.poll() is None and time.time() - t0 < 600:
+        if len(list(out.glob("runs/*/checkpoints/1"))) >= 2:  # the second run has begun
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate(timeout=60)
+    assert proc.returncode == -signal.SIGKILL
+    assert not (out / "results.json").exists()
+    assert main(["reproduce", "--out", str(out), "--resume", "--no-progress", *only]) == 0
+    got, want = (json.loads((d / "results.json").read_text()) for d in (out, smoke))
+    assert got["claims"]["divergences"] == want["claims"]["divergences"]
+    for name in claim_runs("divergences"):
+        assert got["runs"][name]["final_eval_return"] == want["runs"][name]["final_eval_return"]
