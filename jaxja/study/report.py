@@ -39,8 +39,8 @@ def write_report(out: pathlib.Path, budget: Budget, specs: dict[str, RunSpec],
                  seconds: float) -> pathlib.Path:
     """REPORT.md (every claim: its section, or why it is missing) and results.json."""
     lines = [f"# jaxja reproduce: the paper's claims at the `{budget.name}` budget", "",
-             _machine(seconds, budget), "", "## Verdicts", "", "| claim | verdict | why |",
-             "|---|---|---|"]
+             _machine(seconds, budget, out, specs), "", "## Verdicts", "",
+             "| claim | verdict | why |", "|---|---|---|"]
     for claim in CLAIMS:
         if claim in sections:
             s = sections[claim]
@@ -64,15 +64,33 @@ def write_report(out: pathlib.Path, budget: Budget, specs: dict[str, RunSpec],
     return path
 
 
-def _machine(seconds: float, budget: Budget) -> str:
+def _machine(seconds: float, budget: Budget, out: pathlib.Path,
+             specs: dict[str, RunSpec]) -> str:
     return (f"Written {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC by `jaxja "
             f"reproduce --budget {budget.name}` on {platform.machine()} with "
             f"{os.cpu_count()} CPU cores ({jax.devices()[0].platform}), jax {jax.__version__}; "
-            f"training and measuring took {seconds / 60:.0f} minutes in this invocation. "
-            "Numbers are mean ± standard deviation over seeds; a comparison holds (>) when "
-            "the difference of the means is more than twice its standard error, and is not "
-            "told apart (~) otherwise: with few seeds, a weak test." + (
-                " " + budget.note if budget.note else ""))
+            f"training and measuring took {seconds / 60:.0f} minutes in this invocation, and "
+            f"the runs' chunks {_chunk_hours(out, specs):.2f} hours in all (every "
+            "invocation, compilation left out). Tables of final values give mean ± standard "
+            "deviation over seeds. Comparisons use rliable: the IQM of each side with its 95% "
+            "stratified-bootstrap interval, and P(first > second) with its interval; a pair "
+            "holds (>) when that interval lies above 0.5, is reversed (<) below 0.5, and is "
+            "not told apart (~) otherwise." + (" " + budget.note if budget.note else ""))
+
+
+def _chunk_hours(out: pathlib.Path, specs: dict[str, RunSpec]) -> float:
+    """Hours the study's runs spent in training chunks, from their metrics.csv timings."""
+    from jaxja.run.plots import read_metrics
+    from jaxja.study.execute import run_dir
+
+    seconds = 0.0
+    for spec in specs.values():
+        path = run_dir(out, spec.name) / "metrics.csv"
+        if path.exists():
+            rate = {r["chunk"]: r["steps_per_s"] for r in read_metrics(path)}
+            steps = spec.config.steps_per_chunk * spec.seeds
+            seconds += sum(steps / v for v in rate.values() if v > 0)
+    return seconds / 3600
 
 
 def _run_summary(out: pathlib.Path, spec: RunSpec) -> dict[str, Any]:
