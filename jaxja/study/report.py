@@ -75,7 +75,21 @@ def _machine(seconds: float, budget: Budget, out: pathlib.Path,
             "deviation over seeds. Comparisons use rliable: the IQM of each side with its 95% "
             "stratified-bootstrap interval, and P(first > second) with its interval; a pair "
             "holds (>) when that interval lies above 0.5, is reversed (<) below 0.5, and is "
-            "not told apart (~) otherwise." + (" " + budget.note if budget.note else ""))
+            "not told apart (~) otherwise." + (" " + budget.note if budget.note else "")
+            + " " + _paper_budget(out))
+
+
+def _paper_budget(out: pathlib.Path) -> str:
+    """The `paper` budget's matrix in one sentence, for the accelerator it needs."""
+    from jaxja.study.matrix import BUDGETS, run_specs
+
+    specs = run_specs(BUDGETS["paper"], out, BUDGETS["paper"].seeds)
+    steps = sum(s.config.total_steps * s.seeds for s in specs.values())
+    return (f"The `paper` budget trains {len(specs)} runs of {BUDGETS['paper'].seeds} seeds "
+            f"at the paper's sizes, {steps / 1e9:.2f} billion env steps in all; its time on "
+            "one GPU has not been measured (no accelerator was at hand): it is that total "
+            "over the steps per second `bench/train_throughput.py --configs paper` measures "
+            "there.")
 
 
 def _chunk_hours(out: pathlib.Path, specs: dict[str, RunSpec]) -> float:
