@@ -89,14 +89,13 @@ def split_flat(values: dict) -> tuple[dict, dict]:
     a removed option is dropped where it is off and refused otherwise."""
     rest, maddpg = {}, {}
     for key, value in values.items():
-        field = maddpg_field(key)
-        removed = key[len(PREFIX):] if key.startswith(PREFIX) else None
-        if field:
-            maddpg[field] = value
-        elif removed in REMOVED:
-            if value != REMOVED[removed]:
+        suffix = key[len(PREFIX):] if key.startswith(PREFIX) else None
+        if suffix in FIELDS:
+            maddpg[suffix] = value
+        elif suffix in REMOVED:
+            if value != REMOVED[suffix]:
                 raise ValueError(f"{key}={value!r}: this option was removed (docs/notes.md "
-                                 f"records what it gave); only {key}={REMOVED[removed]!r} (off) "
+                                 f"records what it gave); only {key}={REMOVED[suffix]!r} (off) "
                                  "is read")
         else:
             rest[key] = value

@@ -93,7 +93,7 @@ def initialize(coordinator: str | None, num_processes: int | None = None,
 def lost_process_message(err: BaseException) -> str | None:
     """One line for an error that says another process of the run is gone (a collective
     whose connection to it broke: killed, out of memory, its host lost), else None."""
-    if "Gloo" not in str(err) or not jax.distributed.is_initialized() or not multi_process():
+    if "Gloo" not in str(err) or not multi_process():
         return None
     count, me = jax.process_count(), jax.process_index()
     address = re.search(r"\[([^\]\s/]+)\]:\d+", str(err))

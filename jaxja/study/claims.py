@@ -107,16 +107,11 @@ def _pairs(ctx: Context, names: tuple[str, ...], key: str,
         vb = stats.per_seed(ctx.rows(b), key, upto, last)
         c = ctx.compare(va, vb)
         signs.append(c.sign)
-        p, lo, hi = c.improvement
-        lines.append(f"| {_label(a)} vs {_label(b)} | {upto:,.0f} | {_iqm(c.iqm_a)} | "
-                     f"{_iqm(c.iqm_b)} | {p:.2f} [{lo:.2f}, {hi:.2f}] | {c.sign} |")
+        lines.append(f"| {_label(a)} vs {_label(b)} | {upto:,.0f} | {stats.interval(c.iqm_a)} | "
+                     f"{stats.interval(c.iqm_b)} | {stats.interval(c.improvement)} | {c.sign} |")
     head = ["| pair | up to step | first: IQM [95% CI] | second: IQM [95% CI] | "
             "P(first > second) [95% CI] | result |", "|---|---|---|---|---|---|"]
     return signs, head + lines
-
-
-def _iqm(x: tuple[float, float, float]) -> str:
-    return f"{x[0]:.2f} [{x[1]:.2f}, {x[2]:.2f}]"
 
 
 def _finals(ctx: Context, names: tuple[str, ...], keys: tuple[str, ...]) -> list[str]:

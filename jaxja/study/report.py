@@ -14,7 +14,7 @@ import jax
 
 from jaxja.run import rundir
 from jaxja.study.claims import Section
-from jaxja.study.matrix import CLAIMS, Budget, RunSpec
+from jaxja.study.matrix import BUDGETS, CLAIMS, Budget, RunSpec, run_specs
 from jaxja.study.stats import mean_std, per_seed
 
 
@@ -82,8 +82,6 @@ def _machine(seconds: float, budget: Budget, out: pathlib.Path,
 
 def _paper_budget(out: pathlib.Path) -> str:
     """The `paper` budget's matrix in one sentence, for the accelerator it needs."""
-    from jaxja.study.matrix import BUDGETS, run_specs
-
     specs = run_specs(BUDGETS["paper"], out, BUDGETS["paper"].seeds)
     steps = sum(s.config.total_steps * s.seeds for s in specs.values())
     return (f"The `paper` budget trains {len(specs)} runs of {BUDGETS['paper'].seeds} seeds "

@@ -58,12 +58,12 @@ class Comparison:
     improvement: tuple[float, float, float]  # P(a > b): point, low, high
 
     def text(self, digits: int = 2) -> str:
-        p, lo, hi = self.improvement
-        return (f"IQM {_interval(self.iqm_a, digits)} vs {_interval(self.iqm_b, digits)}, "
-                f"P(first > second) {p:.2f} [{lo:.2f}, {hi:.2f}] ({self.sign})")
+        return (f"IQM {interval(self.iqm_a, digits)} vs {interval(self.iqm_b, digits)}, "
+                f"P(first > second) {interval(self.improvement)} ({self.sign})")
 
 
-def _interval(x: tuple[float, float, float], digits: int) -> str:
+def interval(x: tuple[float, float, float], digits: int = 2) -> str:
+    """'point [low, high]'."""
     return f"{x[0]:.{digits}f} [{x[1]:.{digits}f}, {x[2]:.{digits}f}]"
 
 
