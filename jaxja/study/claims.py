@@ -98,20 +98,22 @@ def _iqm_figure(ctx: Context, names: tuple[str, ...], key: str, label: str, file
 
 
 def _pairs(ctx: Context, names: tuple[str, ...], key: str,
-           last: int | None = None) -> tuple[list[str], list[str]]:
-    """Each consecutive pair compared up to the last step both reached: (signs, lines)."""
-    signs, lines = [], []
+           last: int | None = None) -> tuple[list[str], list[str], list[str]]:
+    """Each consecutive pair compared up to the last step both reached: (signs, words for
+    the verdict's why, table lines)."""
+    signs, words, lines = [], [], []
     for a, b in zip(names, names[1:], strict=False):
         upto = min(stats.last_step(ctx.rows(a)), stats.last_step(ctx.rows(b)))
         va = stats.per_seed(ctx.rows(a), key, upto, last)
         vb = stats.per_seed(ctx.rows(b), key, upto, last)
         c = ctx.compare(va, vb)
         signs.append(c.sign)
+        words.append(stats.pair_words(f"{_label(a)} > {_label(b)}", c))
         lines.append(f"| {_label(a)} vs {_label(b)} | {upto:,.0f} | {stats.interval(c.iqm_a)} | "
                      f"{stats.interval(c.iqm_b)} | {stats.interval(c.improvement)} | {c.sign} |")
     head = ["| pair | up to step | first: IQM [95% CI] | second: IQM [95% CI] | "
             "P(first > second) [95% CI] | result |", "|---|---|---|---|---|---|"]
-    return signs, head + lines
+    return signs, words, head + lines
 
 
 def _finals(ctx: Context, names: tuple[str, ...], keys: tuple[str, ...]) -> list[str]:
@@ -126,13 +128,13 @@ def _finals(ctx: Context, names: tuple[str, ...], keys: tuple[str, ...]) -> list
 
 def _section(ctx: Context, claim: str, title: str, paper: str, lines: list[str], verdict: str,
              why: str, figures: list[str], numbers: dict | None = None) -> Section:
-    """A claim measured on fewer runs than it needs cannot be reproduced, only refuted."""
+    """A claim measured on fewer runs than it needs is inconclusive."""
     missing = [n for n in claim_runs(claim) if not ctx.finished(n)]
     if missing:
         why += f"; not finished yet: {', '.join(missing)}"
         lines = [f"**Partial:** {', '.join(missing)} not finished yet; measured on the "
                  "others.", ""] + lines
-        verdict = stats.INCONCLUSIVE if verdict == stats.REPRODUCED else verdict
+        verdict = stats.INCONCLUSIVE
     return Section(claim, title, paper, list(claim_runs(claim)), lines, verdict, why, figures,
                    numbers or {})
 
@@ -147,8 +149,8 @@ def meetup(ctx: Context) -> Section:
     fig = _curves(ctx, names, panels, "meetup.png", "Meetup", baseline=names[0])
     iqm = _iqm_figure(ctx, names, "eval_meetings", "meetings per episode", "meetup-iqm.png",
                       "Meetup")
-    signs, pairs = _pairs(ctx, names, "eval_return")
-    meet_signs, meet_pairs = _pairs(ctx, names, "eval_meetings")
+    signs, words, pairs = _pairs(ctx, names, "eval_return")
+    meet_signs, _, meet_pairs = _pairs(ctx, names, "eval_meetings")
     lines = _finals(ctx, names, ("eval_return", "eval_meetings", "eval_length",
                                  "eval_stoch_return", "eval_stoch_meetings")) + [
         "", f"Random policy: {ctx.random(names[0]):.2f}.", "",
@@ -160,8 +162,8 @@ def meetup(ctx: Context) -> Section:
     return _section(ctx, "meetup", "Meetup: ja > attention > MADDPG > ippo (5.1, Figure 3)",
                     "ja learns fastest, then attention without the bonus, then MADDPG, then "
                     "independent PPO.", lines, verdict,
-                    f"greedy return, pairs in order: {' '.join(signs)} (> holds, ~ not told "
-                    f"apart, < reversed); meetings: {' '.join(meet_signs)}", [fig, iqm])
+                    f"greedy return over training: {'; '.join(words)}; meetings, the same "
+                    f"pairs: {' '.join(meet_signs)}", [fig, iqm])
 
 
 def staghunt(ctx: Context) -> Section:
@@ -172,17 +174,16 @@ def staghunt(ctx: Context) -> Section:
     iqm = _iqm_figure(ctx, names, "eval_stags_hunted", "stags per episode",
                       "staghunt-iqm.png", "StagHunt")
     ja = stats.per_seed(ctx.rows(names[0]), "eval_stags_hunted", last=3)
-    signs, lines = [], _finals(ctx, names, ("eval_stags_hunted", "eval_return",
-                                            "eval_stoch_stags_hunted")) + [""]
+    signs, words, lines = [], [], _finals(ctx, names, ("eval_stags_hunted", "eval_return",
+                                                       "eval_stoch_stags_hunted")) + [""]
     for other in names[1:]:
         c = ctx.compare(ja, stats.per_seed(ctx.rows(other), "eval_stags_hunted", last=3))
         signs.append(c.sign)
+        words.append(stats.pair_words(f"ja > {_label(other)}", c))
         lines.append(f"- ja vs {_label(other)}, stags: {c.text()}")
     verdict = stats.ordered_verdict(signs)
-    if verdict == stats.INCONCLUSIVE and np.mean(ja) < 0.1:
-        why = "no method hunts the stag at this budget"
-    else:
-        why = f"ja against each other method (last 3 evaluations): {' '.join(signs)}"
+    why = (f"stags per greedy episode, last 3 evaluations: ja hunts {np.mean(ja):.2f}; "
+           + "; ".join(words))
     return _section(ctx, "staghunt", "StagHunt: only ja learns to hunt the stag (5.1)",
                     "only agents with the joint-attention bonus learn to hunt the stag "
                     "together.", lines, verdict, why, [fig, iqm])
@@ -228,13 +229,15 @@ def attention(ctx: Context) -> Section:
         f"| {n} | {stats.fmt(np.array(got[n]['shared_top_cell']))} | "
         f"{stats.fmt(np.array(got[n]['jsd']), 3)} |" for n in names] + [
         "", f"Over {episodes} greedy episodes per seed.", ""]
-    signs = []
+    signs, words = [], []
     for ja, att in zip(names[::2], names[1::2], strict=True):
         top = ctx.compare(np.array(got[ja]["shared_top_cell"]),
                           np.array(got[att]["shared_top_cell"]))
         jsd = ctx.compare(np.array(got[att]["jsd"]), np.array(got[ja]["jsd"]))
         signs += [top.sign, jsd.sign]
         env = ja.split("-")[0]
+        words += [stats.pair_words(f"{env}: ja shares its top cell more", top),
+                  stats.pair_words(f"{env}: ja's JSD < attention's", jsd)]
         lines += [f"- {env}, ja vs attention, shared top cell: {top.text(3)}",
                   f"- {env}, attention vs ja, JSD: {jsd.text(3)}"]
     figures = attention_pictures(ctx.out, names, ctx.figure)
@@ -242,13 +245,12 @@ def attention(ctx: Context) -> Section:
                     "(Figure 4)", "agents trained with the bonus attend to the same elements "
                     "more than agents with attention alone (Meetup and StagHunt).", lines,
                     stats.ordered_verdict(signs),
-                    f"per env, shared top cell then lower divergence: {' '.join(signs)}",
-                    figures, {"mutual": got})
+                    "; ".join(words), figures, {"mutual": got})
 
 
 def generalisation(ctx: Context) -> Section:
     episodes = ctx.budget.generalisation_episodes
-    lines, signs, numbers = [], [], {}
+    lines, signs, words, numbers = [], [], [], {}
     for claim, env in BASE_ENVS.items():
         names = tuple(n for n in ctx.available("generalisation") if n.startswith(claim + "-"))
         if not names:
@@ -265,13 +267,14 @@ def generalisation(ctx: Context) -> Section:
             if ja is not None and theirs is not None:
                 c = ctx.compare(ja, theirs)
                 signs.append(c.sign)
+                words.append(stats.pair_words(f"{env}: ja > {_label(other)}", c))
                 lines.append(f"- {env}, ja vs {_label(other)} over the variants: {c.text()}")
         lines.append("")
     return _section(ctx, "generalisation", "Generalisation: zero-shot on the variants (5.2)",
                     f"ja agents do better than the others on unseen variants ({episodes} "
                     "greedy episodes per variant and seed).", lines,
-                    stats.ordered_verdict(signs), f"ja against each method and env: "
-                    f"{' '.join(signs)}", [], numbers)
+                    stats.ordered_verdict(signs), "mean return over the variants: "
+                    + "; ".join(words), [], numbers)
 
 
 def _variant_table(env: str, table: dict[str, dict[str, dict]]) -> list[str]:
@@ -300,7 +303,7 @@ def experts(ctx: Context) -> Section:
     panels = (("novice_return", "novices' greedy return (per agent)"),
               ("eval_stoch_return", "all agents, stochastic"))
     fig = _curves(ctx, tuple(novices), panels, "experts.png", "TaskList-Experts")
-    signs, pairs = _pairs(ctx, tuple(novices), "novice_return")
+    signs, words, pairs = _pairs(ctx, tuple(novices), "novice_return")
     skill = stats.per_seed(ctx.rows(expert), "eval_return", last=3)
     lines = [f"The expert (TaskList alone, attention, 1 seed) ends at greedy return "
              f"{stats.fmt(skill)} (1 is the goal reached after all tasks, "
@@ -308,7 +311,7 @@ def experts(ctx: Context) -> Section:
         ctx, tuple(novices), ("novice_return", "eval_tasks_completed")) + [
         "", "Novices' return averaged over training:", ""] + pairs
     verdict = stats.ordered_verdict(signs)
-    why = f"ja beside the expert, attention beside it, ja alone: {' '.join(signs)}"
+    why = "novices' return over training: " + "; ".join(words)
     if np.mean(skill) < 0.5:
         verdict, why = stats.INCONCLUSIVE, f"the expert did not learn the task ({why})"
     return _section(ctx, "experts", "Social learning with an expert: TaskList (5.3)",

@@ -76,7 +76,11 @@ def _machine(seconds: float, budget: Budget, out: pathlib.Path,
             "deviation over seeds. Comparisons use rliable: the IQM of each side with its 95% "
             "stratified-bootstrap interval, and P(first > second) with its interval; a pair "
             "holds (>) when that interval lies above 0.5, is reversed (<) below 0.5, and is "
-            "not told apart (~) otherwise." + (" " + budget.note if budget.note else "")
+            "not told apart (~) otherwise. A claimed order is reproduced when every pair of "
+            "it holds and not reproduced otherwise; a claimed equality is reproduced when not "
+            "told apart on runs that learned; a claim is inconclusive only when a run it "
+            "needs did not learn its task or has not finished."
+            + (" " + budget.note if budget.note else "")
             + " " + _paper_budget(out))
 
 

@@ -2,8 +2,10 @@
 
 A comparison of two methods uses one number per seed (a curve's mean, or its last points):
 the interquartile mean (IQM) of each, with 95% stratified-bootstrap confidence intervals, and
-the probability of improvement P(a > b) with its interval. The verdict: a is above b when the
+the probability of improvement P(a > b) with its interval. A pair: a is above b when the
 interval of P(a > b) lies above 0.5, below when it lies under 0.5, not told apart otherwise.
+A claimed order is reproduced when every pair of it is above, and not reproduced otherwise;
+a claim is inconclusive only when a run it needs did not learn its task (or has not finished).
 The bootstrap's seed is fixed, so a report is reproducible to the digit.
 """
 
@@ -125,12 +127,18 @@ def iqm_curves(rows: list[dict[str, float]], key: str,
 
 
 def ordered_verdict(signs: list[str]) -> str:
-    """A claim that each pair is ABOVE: reproduced when all are, not when any is BELOW."""
-    if all(s == ABOVE for s in signs):
-        return REPRODUCED
-    if any(s == BELOW for s in signs):
-        return NOT_REPRODUCED
-    return INCONCLUSIVE
+    """A claim that each pair is ABOVE: reproduced when every pair is, not reproduced when a
+    pair is reversed or not told apart from the seeds' spread (the claimed gain not shown)."""
+    if not signs:
+        return INCONCLUSIVE  # nothing measured
+    return REPRODUCED if all(s == ABOVE for s in signs) else NOT_REPRODUCED
+
+
+def pair_words(claimed: str, c: Comparison) -> str:
+    """'ja > attention holds (P 0.89 [0.56, 1.00])', '... reversed (...)', '... not shown
+    (...)': the claimed order, what the interval of P(first > second) says, and the interval."""
+    state = {ABOVE: "holds", BELOW: "reversed", SAME: "not shown"}[c.sign]
+    return f"{claimed} {state} (P {interval(c.improvement)})"
 
 
 def mean_std(x: np.ndarray) -> dict[str, float]:

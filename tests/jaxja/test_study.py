@@ -198,9 +198,19 @@ class TestStats:
         assert (low <= iqm).all() and (iqm <= high).all()
 
     def test_ordered_verdict(self):
+        """Every pair must hold; a gain not shown beyond the seeds' spread is not reproduced."""
         assert stats.ordered_verdict([">", ">"]) == stats.REPRODUCED
-        assert stats.ordered_verdict([">", "~"]) == stats.INCONCLUSIVE
+        assert stats.ordered_verdict([">", "~"]) == stats.NOT_REPRODUCED
         assert stats.ordered_verdict([">", "<"]) == stats.NOT_REPRODUCED
+        assert stats.ordered_verdict([]) == stats.INCONCLUSIVE
+
+    def test_pair_words_say_what_the_interval_says(self):
+        apart = stats.compare(np.array([3.0, 4.0, 5.0]), np.array([0.0, 1.0, 2.0]))
+        assert stats.pair_words("ja > ippo", apart) == "ja > ippo holds (P 1.00 [1.00, 1.00])"
+        reversed_ = stats.compare(np.array([0.0, 1.0, 2.0]), np.array([3.0, 4.0, 5.0]))
+        assert stats.pair_words("ja > ippo", reversed_).startswith("ja > ippo reversed (P 0.00")
+        mixed = stats.compare(np.array([0.0, 2.0, 4.0]), np.array([1.0, 3.0, 5.0]))
+        assert stats.pair_words("a > b", mixed).startswith("a > b not shown (P 0.33 [")
 
     def test_per_seed_means_over_training_or_the_last_points(self):
         rows = [{"seed": s, "env_steps": t, "x": float(s * 10 + t)}
