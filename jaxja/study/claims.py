@@ -355,14 +355,18 @@ def cost(ctx: Context) -> Section:
         ctx.budget.cost_repeats))
     flops = got["ja"]["flops"] / got["attention"]["flops"]
     time = got["ja"]["seconds"] / got["attention"]["seconds"]
-    lines = ["| method | GFLOP per update (XLA) | seconds per update | agent-steps/s |",
+    lines = ["| method | GFLOP, XLA's count (loop bodies once) | seconds per update | "
+             "agent-steps/s |",
              "|---|---|---|---|"] + [
         f"| {m} | {g['flops'] / 1e9:.2f} | {g['seconds']:.3f} | {g['agent_steps_per_s']:,.0f} |"
         for m, g in got.items()] + [
         "", f"ja / attention: {flops:.3f} in FLOPs, {time:.3f} in time (median of "
         f"{ctx.budget.cost_repeats} updates of one seed each, the two methods timed in turn "
         "in the study's process; other load on the machine is not controlled). The claim "
-        "holds when the FLOPs agree within 2% and ja takes at most 10% longer."]
+        "holds when the FLOPs agree within 2% and ja takes at most 10% longer. XLA counts "
+        "each loop body once, whatever its trip count, so the GFLOP are not the update's "
+        "total (bench/train_throughput.py counts that); both methods run the same loops, so "
+        "their ratio shows any extra network pass."]
     ok = abs(flops - 1) < 0.02 and time <= 1.10
     return _section(ctx, "cost", "Cost: the bonus adds no network pass (4.2)",
                     "the joint-attention bonus reuses the attention maps of the forward pass.",
