@@ -84,15 +84,29 @@ def _machine(seconds: float, budget: Budget, out: pathlib.Path,
             + " " + _paper_budget(out))
 
 
+# FLOPs per env step of the paper's network on Meetup 12x12 (3 agents, 4 epochs), as
+# bench/train_throughput.py counts them (bench/results/train_throughput.json, config `paper`:
+# 65.3 GFLOP per PPO update and 90.4 per MADDPG update of 256 env steps)
+PAPER_FLOPS_PER_STEP = {"ppo": 255e6, "maddpg": 353e6}
+H100_FP32_FLOPS = 67e12  # the H100 SXM's dense fp32 peak, per NVIDIA's data sheet
+
+
 def _paper_budget(out: pathlib.Path) -> str:
-    """The `paper` budget's matrix in one sentence, for the accelerator it needs."""
+    """The `paper` budget's matrix in one sentence, for the accelerator it needs, with the
+    time it would take at one GPU's peak (a bound: the fraction of peak is not measured)."""
     specs = run_specs(BUDGETS["paper"], out, BUDGETS["paper"].seeds)
     steps = sum(s.config.total_steps * s.seeds for s in specs.values())
+    flops = sum(s.config.total_steps * s.seeds * PAPER_FLOPS_PER_STEP[
+        "maddpg" if s.config.method == "maddpg" else "ppo"] for s in specs.values())
+    single = [n for n, s in specs.items() if s.seeds == 1]
     return (f"The `paper` budget trains {len(specs)} runs of {BUDGETS['paper'].seeds} seeds "
-            f"at the paper's sizes, {steps / 1e9:.2f} billion env steps in all; its time on "
-            "one GPU has not been measured (no accelerator was at hand): it is that total "
-            "over the steps per second `bench/train_throughput.py --configs paper` measures "
-            "there.")
+            f"({', '.join(single) or 'none'}: 1) at the paper's sizes, {steps / 1e9:.2f} "
+            "billion env steps in all. At the FLOPs "
+            "per env step that bench/train_throughput.py counts for the paper's network on "
+            f"Meetup 12x12 (taken for every env), that is {flops:.1e} FLOP: "
+            f"{flops / H100_FP32_FLOPS / 3600:.1f} hours on one H100 at its fp32 peak, and that "
+            "time over the fraction of the peak it reaches, which no accelerator at hand could "
+            "measure (`bench/train_throughput.py --configs paper` measures it there).")
 
 
 def _chunk_hours(out: pathlib.Path, specs: dict[str, RunSpec]) -> float:

@@ -273,3 +273,24 @@ def test_a_study_killed_during_a_run_resumes_to_the_same_numbers(smoke, tmp_path
     assert got["claims"]["divergences"] == want["claims"]["divergences"]
     for name in claim_runs("divergences"):
         assert got["runs"][name]["final_eval_return"] == want["runs"][name]["final_eval_return"]
+
+
+def test_the_paper_budgets_estimate_sums_its_matrix(tmp_path):
+    """The header's GPU-time bound: every run's steps times its method's FLOPs per step, at
+    the H100's peak; the FLOPs per step are the bench's own count (its committed results)."""
+    from jaxja.study import report
+
+    specs = run_specs(BUDGETS["paper"], tmp_path, BUDGETS["paper"].seeds)
+    flops = sum(s.config.total_steps * s.seeds * (353e6 if s.config.method == "maddpg"
+                                                  else 255e6) for s in specs.values())
+    text = report._paper_budget(tmp_path)
+    assert "16 runs of 5 seeds (tasklist-expert: 1)" in text
+    assert "1.90 billion env steps" in text
+    assert f"{flops / 67e12 / 3600:.1f} hours on one H100" in text
+    bench = json.loads((pathlib.Path(__file__).parents[2] / "bench" / "results"
+                        / "train_throughput.json").read_text())
+    for r in (r for r in bench if r["config"] == "paper" and not r.get("revision")):
+        kind = "maddpg" if r["method"] == "maddpg" else "ppo"
+        if r["method"] in ("ja", "maddpg"):  # attention and ippo have no bonus or fewer FLOPs
+            per_step = r["flops_per_update"] / (r["num_envs"] * r["rollout_len"])
+            assert per_step == pytest.approx(report.PAPER_FLOPS_PER_STEP[kind], rel=0.01)
