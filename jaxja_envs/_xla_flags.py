@@ -29,7 +29,9 @@ def apply() -> None:
     missing = [f for f in FLAGS if f.split("=")[0] not in current]
     if not missing:
         return
-    os.environ["XLA_FLAGS"] = " ".join([current, *missing]).strip()
+    # first: XLA stops reading its flags at a token it does not parse (the common recipe
+    # "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1" has one)
+    os.environ["XLA_FLAGS"] = " ".join([*missing, current]).strip()
     if backend_started(default=False):
         warnings.warn(
             "jaxja: the JAX CPU backend started before jaxja_envs was imported, so "

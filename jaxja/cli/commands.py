@@ -23,6 +23,7 @@ from jaxja.config.flags import add_flags, given
 from jaxja.config.maddpg import PREFIX as MADDPG_PREFIX
 from jaxja.config.maddpg import MaddpgConfig
 from jaxja.config.net import NetConfig
+from jaxja.run import rundir
 from jaxja.run.distributed import LOST_EXIT_CODE, multi_process
 from jaxja.run.distributed import is_writer as run_writes
 from jaxja.run.distributed import lost_process_message as _lost_process_message
@@ -99,14 +100,15 @@ def _parser() -> argparse.ArgumentParser:
     r = sub.add_parser("reproduce", help="the paper's claims as one resumable study: trains "
                        "what is missing, writes DIR/REPORT.md, DIR/results.json, DIR/figures")
     r.add_argument("--budget", default="smoke", help="smoke (minutes on 2 cores: checks the "
-                   "pipeline, measures nothing), cpu (about two hours on 2 cores: smaller grids "
-                   "and networks, said in the report), paper (the paper's sizes and 25M steps)")
+                   "pipeline, measures nothing), cpu (a night or more on 2 cores: 3 seeds, the "
+                   "`small` preset's networks, said in the report), paper (the paper's sizes, "
+                   "25M steps, 5 seeds: for accelerators)")
     r.add_argument("--out", required=True, help="study directory")
     r.add_argument("--only", default=None, metavar="CLAIM,...",
                    help="claims to run: meetup, staghunt, colorgather, attention, "
                    "generalisation, experts, divergences, cost (default: all)")
     r.add_argument("--seeds", type=int, default=None,
-                   help="seeds per run (default: the budget's, 2 for smoke and cpu, 5 paper)")
+                   help="seeds per run (default: the budget's, 2 for smoke, 3 cpu, 5 paper)")
     r.add_argument("--resume", action="store_true",
                    help="continue the study in --out: finished runs are skipped")
     r.add_argument("--report-only", action="store_true", help="train nothing: write the "
@@ -166,43 +168,57 @@ def _join_processes(args: argparse.Namespace) -> None:
         args.coordinator, args.num_processes, args.process_id))
 
 
-def _split_host(args: argparse.Namespace, num_seeds: int, env_devices: int = 1) -> None:
-    """One process on CPU: a host device per seed (up to 8), times each seed's env devices,
-    before JAX starts (`jaxja.run.devices.use_host_devices`: seeds then run concurrently; which
-    runs use them is `jaxja.run.devices.seed_devices`'s choice)."""
+def _split_host(args: argparse.Namespace, num_seeds: int, env_devices: int = 1,
+                seed_devices: int | None = None) -> None:
+    """One process on CPU: a host device per seed (up to 8) or `seed_devices`, times each
+    seed's env devices, before JAX starts (`jaxja.run.devices.use_host_devices`: seeds then
+    run concurrently; which runs use them is `jaxja.run.devices.seed_devices`'s choice)."""
     from jaxja.run import devices, distributed
 
     coordinator, _, _ = distributed.settings_from_env(args.coordinator, args.num_processes,
                                                       args.process_id)
     if coordinator is None:
-        devices.use_host_devices(num_seeds, args.devices, env_devices)
+        devices.use_host_devices(num_seeds, seed_devices, env_devices)
 
 
-def _run_layout(args: argparse.Namespace) -> tuple[int, int]:
-    """(seeds, env devices per seed): the flags', or with --resume the run's own (run.json,
-    config.json), when they read."""
+def _run_layout(args: argparse.Namespace) -> tuple[int, int, int | None]:
+    """(seeds, env devices per seed, seed devices): the flags', or with --resume the run's own
+    (run.json, config.json), when they read."""
     if not args.resume:
-        return args.seeds, args.env_devices or 1
+        return args.seeds, args.env_devices or 1, args.devices
     out = pathlib.Path(args.out)
     try:
-        seeds = int(json.loads((out / "run.json").read_text())["num_seeds"])
-    except (OSError, ValueError, KeyError, TypeError):
-        return 1, 1  # the run's own checks will name what is wrong
-    try:
-        return seeds, int(json.loads((out / "config.json").read_text()).get("env_devices", 1))
-    except (OSError, ValueError, TypeError, AttributeError):
-        return seeds, 1
-
-
-def _sweep_layout(args: argparse.Namespace) -> tuple[int, int]:
-    """(seeds, env devices per seed) of a sweep: the flags', or with --resume its sweep.json's."""
-    if not args.resume:
-        return args.seeds, args.env_devices or 1
-    try:
-        found = json.loads((pathlib.Path(args.out) / "sweep.json").read_text())
-        return int(found["num_seeds"]), int(found["config"].get("env_devices", 1))
+        meta = json.loads((out / "run.json").read_text())
+        seeds, devices = int(meta["num_seeds"]), _recorded(meta, out / "run.json")
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
-        return args.seeds, 1  # the sweep's own checks will name what is wrong
+        return 1, 1, args.devices  # the run's own checks will name what is wrong
+    try:
+        env_devices = int(json.loads((out / "config.json").read_text()).get("env_devices", 1))
+    except (OSError, ValueError, TypeError, AttributeError):
+        env_devices = 1
+    return seeds, env_devices, args.devices if args.devices is not None else devices
+
+
+def _sweep_layout(args: argparse.Namespace) -> tuple[int, int, int | None]:
+    """(seeds, env devices per seed, seed devices) of a sweep: the flags', or with --resume
+    its sweep.json's."""
+    if not args.resume:
+        return args.seeds, args.env_devices or 1, args.devices
+    try:
+        path = pathlib.Path(args.out) / "sweep.json"
+        found = json.loads(path.read_text())
+        devices = args.devices if args.devices is not None else _recorded(found, path)
+        return int(found["num_seeds"]), int(found["config"].get("env_devices", 1)), devices
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return args.seeds, 1, args.devices  # the sweep's own checks will name what is wrong
+
+
+def _recorded(meta: dict[str, Any], path: pathlib.Path) -> int | None:
+    """The seed devices `path` records, or None (the run's own checks name a bad value)."""
+    try:
+        return rundir.check_devices(meta.get("devices"), path)
+    except rundir.RunDirError:
+        return None
 
 
 def _train_config(args: argparse.Namespace) -> TrainConfig:

@@ -17,12 +17,25 @@ from jaxja.config import TrainConfig
 from jaxja.run.finished import load_run
 
 
-def load_experts(config: TrainConfig, num_agents: int) -> Experts | None:
-    """The experts of `config` (None without) for a run of `num_agents` agents; the learner
-    checks that their parameters fit its agents (`jaxja.algos.experts.check_fits`)."""
+def expert_dir(config: TrainConfig, run_dir: pathlib.Path | None = None) -> pathlib.Path:
+    """Where `config.experts` is. A relative path is taken from the directory of the run that
+    loads them (`run_dir`: a study's runs name their expert as ../NAME, so the study directory
+    can move), or from the current directory where that holds no such run (or no run_dir)."""
+    path = pathlib.Path(config.experts)
+    if run_dir is None or path.is_absolute():
+        return path
+    beside = run_dir / path
+    return beside if (beside / "config.json").exists() or not path.exists() else path
+
+
+def load_experts(config: TrainConfig, num_agents: int,
+                 loader_dir: pathlib.Path | None = None) -> Experts | None:
+    """The experts of `config` (None without) for a run of `num_agents` agents in
+    `loader_dir`; the learner checks that their parameters fit its agents
+    (`jaxja.algos.experts.check_fits`)."""
     if not config.experts:
         return None
-    run_dir = pathlib.Path(config.experts)
+    run_dir = expert_dir(config, loader_dir)
     expert_run, state = load_run(run_dir)
     expert_cfg = expert_run.config
     _check_compatible(config, expert_cfg, expert_run.num_seeds, run_dir)

@@ -136,11 +136,27 @@ def read_config(run_dir: pathlib.Path) -> tuple[TrainConfig, int, int]:
 
 
 def write_config(run_dir: pathlib.Path, config: TrainConfig, num_seeds: int, seed: int,
-                 rows: list[dict[str, Any]] | None = None) -> None:
-    """config.json, and run.json: the seeds (and a sweep's rows, see `jaxja.run.runner.Run`)."""
+                 rows: list[dict[str, Any]] | None = None, devices: int | None = None) -> None:
+    """config.json, and run.json: the seeds (and a sweep's rows, see `jaxja.run.runner.Run`),
+    and the devices the seeds are split over (a `--resume` keeps them)."""
     replace_text(run_dir / "config.json", config.to_json())
-    meta = {"num_seeds": num_seeds, "seed": seed, **({"rows": rows} if rows else {})}
+    meta = {"num_seeds": num_seeds, "seed": seed, **({"rows": rows} if rows else {}),
+            **({"devices": devices} if devices else {})}
     replace_text(run_dir / "run.json", json.dumps(meta))
+
+
+def read_run_devices(run_dir: pathlib.Path) -> int | None:
+    """The seed devices run.json records (None for a run from before they were recorded)."""
+    path = run_dir / "run.json"
+    return check_devices(read_json(path).get("devices"), path)
+
+
+def check_devices(devices: Any, path: pathlib.Path) -> int | None:
+    """A device count recorded in `path` (run.json, sweep.json): None or an integer >= 1."""
+    if devices is not None and (not isinstance(devices, int) or isinstance(devices, bool)
+                                or devices < 1):
+        raise RunDirError(f"{path}: devices={devices!r} must be an integer >= 1")
+    return devices
 
 
 def default_rows(seed: int, num_seeds: int) -> list[dict[str, Any]]:

@@ -2,7 +2,8 @@
 writing metrics, checkpoints and plots between chunks, and resuming interrupted runs.
 
 A run directory holds config.json, metrics.csv (one row per seed and evaluation point),
-checkpoints/ (orbax, the last two chunk ends) and curves.png; `jaxja.run.rundir` writes them so
+checkpoints/ (orbax, the last two chunk ends), machines.jsonl (where each `train` call ran:
+`jaxja.run.machine`) and curves.png; `jaxja.run.rundir` writes them so
 that a crash, a full disk, a signal or a second process never damages what is there.
 """
 
@@ -14,6 +15,7 @@ import math
 import pathlib
 import signal
 import time
+import warnings
 from collections.abc import Callable
 from typing import Any
 
@@ -31,6 +33,7 @@ from jaxja.run.checkpoints import Checkpoints
 from jaxja.run.devices import seed_devices, seed_sharding
 from jaxja.run.experts import load_experts
 from jaxja.run.interrupts import NoSignals, RunInterrupted, StopOnSignal
+from jaxja.run.machine import record_machine
 from jaxja.run.plots import plot_runs, read_metrics
 from jaxja.run.rundir import RunDirError  # noqa: F401  (part of the runner's API)
 
@@ -79,7 +82,9 @@ class Run:
         self.release = getattr(self, "_release", lambda: None)
         try:
             if resume:
-                config, num_seeds, seed, rows = _parse_run(found)
+                config, num_seeds, seed, rows, trained_on = _parse_run(found)
+                devices = _resume_devices(self.out, devices, trained_on, num_seeds,
+                                          config.env_devices)
             self.rows = rows or rundir.default_rows(seed, num_seeds)
             distributed.check_same_settings(dict(config=config.to_json(), rows=self.rows,
                                                  out=str(self.out)))
@@ -87,10 +92,11 @@ class Run:
             # Every leaf of the state and the metrics has the seed axis first: split it.
             self.sharding = seed_sharding(self.num_devices, config.env_devices)
             if not resume and self.writer:
-                rundir.write_config(self.out, config, num_seeds, seed, rows)
+                rundir.write_config(self.out, config, num_seeds, seed, rows,
+                                    self.num_devices if jax.process_count() == 1 else None)
             self.config, self.num_seeds, self.seed = config, num_seeds, seed
             self.progress = progress and distributed.is_writer()
-            experts = load_experts(config, config.make_env().num_agents)
+            experts = load_experts(config, config.make_env().num_agents, self.out)
             self.learner = make_learner(config, self.sharding.mesh, experts)
             self.checkpoints = Checkpoints(self.out) if distributed.is_writer() else None
             self.tensorboard = None  # jaxja/run/logging_tb.py: RUN/tensorboard/seed_N/
@@ -116,7 +122,8 @@ class Run:
             config, num_seeds, seed = rundir.read_config(self.out)
             found = json.dumps({"config": json.loads(config.to_json()),
                                 "num_seeds": num_seeds, "seed": seed,
-                                "rows": rundir.read_run_rows(self.out)})
+                                "rows": rundir.read_run_rows(self.out),
+                                "devices": rundir.read_run_devices(self.out)})
         self._release = rundir.acquire(self.out)
         return found
 
@@ -150,8 +157,11 @@ class Run:
         try:
             with StopOnSignal() if handle_signals else NoSignals() as stop:
                 state = self._train(stop, stop_after, on_chunk or (lambda steps: None))
-            if self.writer:
-                self.plot()
+                if self.writer:
+                    self.plot()
+            if stop.signum is not None:  # during the last chunk's writes or the plot
+                done = self.checkpoints.latest() if self.checkpoints is not None else None
+                raise self._interrupted(stop, done or 0, busy=False)
             return state
         finally:
             if self.tensorboard is not None:
@@ -167,6 +177,8 @@ class Run:
                    self.config.steps_per_chunk, unit="step", disable=not self.progress,
                    desc=f"{self.config.method} {self.config.env}", dynamic_ncols=True)
         step = self._compile(stop, state, done, bar) if done < todo else None
+        if step is not None and self.writer:
+            record_machine(self.out, done)
         host = None
         for chunk in range(done, todo):
             t0 = time.perf_counter()
@@ -223,10 +235,11 @@ class Run:
 
     def _interrupted(self, stop: Any, chunks_done: int, busy: bool) -> RunInterrupted:
         name = signal.Signals(stop.signum).name
+        held = (f"chunks 0..{chunks_done - 1} of {self.config.num_chunks}" if chunks_done
+                else f"no chunk yet (of {self.config.num_chunks})")
         return RunInterrupted(
-            f"stopped by {name}: {self.out} holds chunks 0..{chunks_done - 1} of "
-            f"{self.config.num_chunks}; continue with `jaxja train --out {self.out} --resume`",
-            stop.signum, busy)
+            f"stopped by {name}: {self.out} holds {held}; continue with "
+            f"`jaxja train --out {self.out} --resume`", stop.signum, busy)
 
     def _check_finite(self, metrics: dict[str, np.ndarray], chunk: int) -> None:
         kept = (f"the run stopped and its last good checkpoint is chunk {chunk} in "
@@ -279,10 +292,25 @@ def _random_return(env: Any) -> float:
         env, jax.random.PRNGKey(0), 64))
 
 
-def _parse_run(found: str) -> tuple[TrainConfig, int, int, list[dict[str, Any]] | None]:
+def _parse_run(found: str) -> tuple[TrainConfig, int, int, list[dict[str, Any]] | None,
+                                    int | None]:
     data = json.loads(found)
     return (TrainConfig.from_dict(data["config"]).validate(), data["num_seeds"], data["seed"],
-            data["rows"])
+            data["rows"], data["devices"])
+
+
+def _resume_devices(out: pathlib.Path, asked: int | None, trained_on: int | None,
+                    num_seeds: int, env_devices: int) -> int | None:
+    """The seed devices of a resumed run: those asked for, else those it was trained on
+    (its numbers then match an uninterrupted run's bit for bit), where they exist here."""
+    if asked is not None or trained_on is None or jax.process_count() > 1:
+        return asked
+    if trained_on <= jax.local_device_count() // env_devices and num_seeds % trained_on == 0:
+        return trained_on
+    warnings.warn(f"{out} was trained with its seeds on {trained_on} devices and this process "
+                  f"has {jax.local_device_count()}: resumed on these, its numbers will differ from "
+                  "an uninterrupted run's in the last digits", UserWarning, stacklevel=3)
+    return None
 
 
 def row_hparams(config: TrainConfig, rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:

@@ -142,6 +142,8 @@ class Sweep:
         text = distributed.on_writer(lambda: self._prepare(base, grid, num_seeds, seed,
                                                            resume, overwrite))
         spec = json.loads(text)
+        if self.devices is None:  # a resumed sweep keeps the devices it was started with
+            self.devices = rundir.check_devices(spec.get("devices"), self.out / "sweep.json")
         self.base = TrainConfig.from_dict(spec["config"]).validate()
         self.grid, self.num_seeds, self.seed = spec["grid"], spec["num_seeds"], spec["seed"]
         self.programs = programs(self.base, self.grid)
@@ -160,7 +162,8 @@ class Sweep:
                                      "continue the sweep in it or --overwrite to replace it")
         rundir.prepare(self.out, resume=False, overwrite=overwrite)
         text = json.dumps({"config": json.loads(base.to_json()), "grid": grid,
-                           "num_seeds": num_seeds, "seed": seed}, indent=1)
+                           "num_seeds": num_seeds, "seed": seed, "devices": self.devices},
+                          indent=1)
         rundir.replace_text(path, text)
         return text
 

@@ -43,7 +43,7 @@ def reproduce(budget: str, out: str | pathlib.Path, only: str | None = None,
         claims = ()
     else:
         _check_out(out, resume)
-    specs = run_specs(plan, out, seeds)
+    specs = run_specs(plan, seeds)
     todo = _ordered(specs, claims)
     for spec in todo:  # a study directory of other settings fails before anything trains
         if (run_dir(out, spec.name) / "config.json").exists():

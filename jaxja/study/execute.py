@@ -17,10 +17,13 @@ def run_dir(out: pathlib.Path, name: str) -> pathlib.Path:
 
 
 def chunks_done(path: pathlib.Path) -> int:
-    """Chunks a run directory holds (0 when it has none)."""
-    if not (path / "checkpoints").is_dir():
-        return 0
-    return Checkpoints(path).latest() or 0
+    """Chunks a run directory holds: its latest checkpoint's. A run whose checkpoints were
+    removed once it was measured (a committed study) holds the chunks its metrics.csv
+    records; a run with neither holds 0."""
+    if (path / "checkpoints").is_dir():
+        return Checkpoints(path).latest() or 0
+    _, rows = rundir.read_rows(path / "metrics.csv")
+    return len({int(r["chunk"]) for r in rows})
 
 
 def check_same_run(spec: RunSpec, path: pathlib.Path) -> None:

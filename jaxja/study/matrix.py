@@ -8,7 +8,6 @@ each one once, under DIR/runs/NAME.
 from __future__ import annotations
 
 import dataclasses
-import pathlib
 from typing import Any
 
 from jaxja.config import TrainConfig, preset
@@ -87,7 +86,7 @@ def _config(budget: Budget, env: str, method: str, steps: str,
     return cfg.replace(env_overrides=overrides)
 
 
-def run_specs(budget: Budget, out: pathlib.Path, seeds: int) -> dict[str, RunSpec]:
+def run_specs(budget: Budget, seeds: int) -> dict[str, RunSpec]:
     """Every run of the study, by name."""
     specs: dict[str, RunSpec] = {}
 
@@ -104,7 +103,7 @@ def run_specs(budget: Budget, out: pathlib.Path, seeds: int) -> dict[str, RunSpe
                                                divergence=divergence))
     add("tasklist-expert", _config(budget, "TaskList", "attention", "expert",
                                    env_overrides={"num_agents": 1}), n=1)
-    expert_dir = str((out / "runs" / "tasklist-expert").resolve())
+    expert_dir = "../tasklist-expert"  # from the novices' run directories (movable)
     for name, method, experts in (("tasklist-novices-ja", "ja", expert_dir),
                                   ("tasklist-novices-attention", "attention", expert_dir),
                                   ("tasklist-alone-ja", "ja", "")):

@@ -1,4 +1,5 @@
-"""The study's attention pictures: one greedy episode of seed 0 of each run."""
+"""The study's attention pictures: one greedy episode of seed 0 of each run (kept as drawn
+for a run whose checkpoints were removed)."""
 
 from __future__ import annotations
 
@@ -18,8 +19,12 @@ def attention_pictures(out: pathlib.Path, names: tuple[str, ...],
 
     paths = []
     for name in names:
-        run, state = load_run(run_dir(out, name))
         file = f"attention-{name}.png"
+        if not (run_dir(out, name) / "checkpoints").is_dir():  # measured, then removed
+            if figure(file).exists():
+                paths.append(f"figures/{file}")
+            continue
+        run, state = load_run(run_dir(out, name))
         write_attention(run.learner.env, run.learner.agents, seed_params(run, state, 0),
                         jax.random.PRNGKey(0), figure(file), overwrite=True,
                         title=f"{run.config.env}, {run.config.method}, seed 0, greedy")

@@ -70,8 +70,8 @@ def _machine(seconds: float, budget: Budget, out: pathlib.Path,
             f"reproduce --budget {budget.name}` on {platform.machine()} with "
             f"{os.cpu_count()} CPU cores ({jax.devices()[0].platform}), jax {jax.__version__}; "
             f"training and measuring took {seconds / 60:.0f} minutes in this invocation, and "
-            f"the runs' chunks {_chunk_hours(out, specs):.2f} hours in all (every "
-            f"invocation, compilation left out); load average {os.getloadavg()[2]:.1f} over "
+            f"the runs' chunks {_hours_text(_chunk_hours(out, specs))} (every invocation, "
+            f"compilation left out); load average {os.getloadavg()[2]:.1f} over "
             "the 15 minutes before this was written. Tables of final values give mean ± standard "
             "deviation over seeds. Comparisons use rliable: the IQM of each side with its 95% "
             "stratified-bootstrap interval, and P(first > second) with its interval; a pair "
@@ -81,7 +81,7 @@ def _machine(seconds: float, budget: Budget, out: pathlib.Path,
             "told apart on runs that learned; a claim is inconclusive only when a run it "
             "needs did not learn its task or has not finished."
             + (" " + budget.note if budget.note else "")
-            + " " + _paper_budget(out))
+            + " " + _paper_budget())
 
 
 # FLOPs per env step of the paper's network on Meetup 12x12 (3 agents, 4 epochs), as
@@ -91,10 +91,10 @@ PAPER_FLOPS_PER_STEP = {"ppo": 255e6, "maddpg": 353e6}
 H100_FP32_FLOPS = 67e12  # the H100 SXM's dense fp32 peak, per NVIDIA's data sheet
 
 
-def _paper_budget(out: pathlib.Path) -> str:
+def _paper_budget() -> str:
     """The `paper` budget's matrix in one sentence, for the accelerator it needs, with the
     time it would take at one GPU's peak (a bound: the fraction of peak is not measured)."""
-    specs = run_specs(BUDGETS["paper"], out, BUDGETS["paper"].seeds)
+    specs = run_specs(BUDGETS["paper"], BUDGETS["paper"].seeds)
     steps = sum(s.config.total_steps * s.seeds for s in specs.values())
     flops = sum(s.config.total_steps * s.seeds * PAPER_FLOPS_PER_STEP[
         "maddpg" if s.config.method == "maddpg" else "ppo"] for s in specs.values())
@@ -109,19 +109,43 @@ def _paper_budget(out: pathlib.Path) -> str:
             "measure (`bench/train_throughput.py --configs paper` measures it there).")
 
 
-def _chunk_hours(out: pathlib.Path, specs: dict[str, RunSpec]) -> float:
-    """Hours the study's runs spent in training chunks, from their metrics.csv timings."""
+def _chunk_hours(out: pathlib.Path, specs: dict[str, RunSpec]) -> dict[str, float]:
+    """Hours the study's runs spent in training chunks, from their metrics.csv timings, by
+    the machine each chunk ran on (machines.jsonl)."""
+    from jaxja.run.machine import read_machines
     from jaxja.run.plots import read_metrics
     from jaxja.study.execute import run_dir
 
-    seconds = 0.0
+    hours: dict[str, float] = {}
     for spec in specs.values():
-        path = run_dir(out, spec.name) / "metrics.csv"
-        if path.exists():
-            rate = {r["chunk"]: r["steps_per_s"] for r in read_metrics(path)}
-            steps = spec.config.steps_per_chunk * spec.seeds
-            seconds += sum(steps / v for v in rate.values() if v > 0)
-    return seconds / 3600
+        path = run_dir(out, spec.name)
+        if not (path / "metrics.csv").exists():
+            continue
+        rate = {int(r["chunk"]): r["steps_per_s"] for r in read_metrics(path / "metrics.csv")}
+        machines = read_machines(path)
+        for chunk, steps_per_s in rate.items():
+            if steps_per_s > 0:
+                label = _machine_label([m for m in machines if m["first_chunk"] <= chunk])
+                seconds = spec.config.steps_per_chunk * spec.seeds / steps_per_s
+                hours[label] = hours.get(label, 0.0) + seconds / 3600
+    return hours
+
+
+def _machine_label(lines: list[dict[str, Any]]) -> str:
+    """The machine of the last `train` call that started at or before a chunk."""
+    if not lines:
+        return "machine not recorded"
+    m = lines[-1]
+    return f"{m['cpu']}, {m['cores']} core{'s' if m['cores'] > 1 else ''}"
+
+
+def _hours_text(hours: dict[str, float]) -> str:
+    """'4.20 hours in all: 3.00 on X, 1.20 on Y'."""
+    total = f"{sum(hours.values()):.2f} hours in all"
+    if len(hours) <= 1:
+        return total + "".join(f" ({label})" for label in hours)
+    return total + ": " + ", ".join(f"{h:.2f} on {label}" for label, h in
+                                     sorted(hours.items(), key=lambda kv: -kv[1]))
 
 
 def _run_summary(out: pathlib.Path, spec: RunSpec) -> dict[str, Any]:

@@ -80,6 +80,22 @@ def test_resume_keeps_the_experts(expert_runs):
     chex.assert_trees_all_equal(jax.device_get(state.params), final)
 
 
+def test_an_expert_beside_the_run_moves_with_it(expert_runs, tmp_path):
+    """experts='../trio' is read from the novices' own directory, so both directories move
+    together: the moved pair resumes with the same experts."""
+    root, _ = expert_runs
+    shutil.copytree(root / "trio", tmp_path / "a" / "trio")
+    cfg = tiny(env="TaskList-Experts", method="ja", experts="../trio", expert_seed=1)
+    Run(cfg, tmp_path / "a" / "novices", num_seeds=2, progress=False).train(stop_after=1)
+    shutil.move(tmp_path / "a", tmp_path / "b")
+    final = jax.device_get(Run(None, tmp_path / "b" / "novices", resume=True,
+                               progress=False).train().params)
+    loaded = expert_params(tmp_path / "b" / "trio", seed=1)
+    for s in range(2):
+        chex.assert_trees_all_equal(rows(final, np.array([0, 1]), s),
+                                    rows(loaded, np.array([0, 1])))
+
+
 @pytest.mark.parametrize("kw, message", [
     (dict(expert_agents=(0, 1, 2)), "at least one"),
     (dict(expert_agents=(3,)), "0..2"),

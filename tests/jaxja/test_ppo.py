@@ -12,6 +12,7 @@ import pytest
 from jaxja.algos.learner import training_env
 from jaxja.algos.ppo import add_bonus, collect_trajectory, make_ppo, ppo_optimizer, ppo_update
 from jaxja.config import preset
+from jaxja.run.machine import cpu_model, read_machines
 from jaxja.run.runner import Run, RunDirError
 
 # Its module-scoped fixture is costly: keep the module on one xdist worker (--dist loadgroup).
@@ -128,6 +129,11 @@ def test_resume_equals_uninterrupted(tmp_path):
     assert leaves_equal(state_full.params, state_resumed.params)
     assert _rows(tmp_path / "full" / "metrics.csv") == _rows(tmp_path / "part" / "metrics.csv")
     assert len(_rows(tmp_path / "full" / "metrics.csv")) == 2 * cfg.num_chunks
+    # each train call says where it ran, from the chunk it started at
+    machines = read_machines(tmp_path / "part")
+    assert [m["first_chunk"] for m in machines] == [0, 2]
+    assert machines[0]["cpu"] == cpu_model() and machines[0]["cores"] >= 1
+    assert machines[0]["devices"] == jax.device_count()
 
 
 def test_existing_run_dir_is_refused(tmp_path):

@@ -17,6 +17,7 @@ import pytest
 from jaxja.cli.commands import main
 from jaxja.config import preset
 from jaxja.run import rundir
+from jaxja.run.interrupts import RunInterrupted
 from jaxja.run.runner import NonFiniteLossError, Run
 
 # Its module-scoped fixture is costly: keep the module on one xdist worker (--dist loadgroup).
@@ -218,3 +219,24 @@ def test_a_checkpoint_of_another_state_is_refused_and_left_in_place(tmp_path, ot
         ckpt.restore_latest_good(other)
     assert ckpt.latest() == 1 and not (tmp_path / "checkpoints-damaged").exists()
     ckpt.close()
+
+
+@pytest.mark.slow
+def test_a_signal_during_the_last_chunks_writes_finishes_the_run_then_stops(tmp_path):
+    """It was swallowed: the last chunk's writes ended, the run returned as if no signal had
+    come (a study went on to its next run), or a signal during the final plot killed the
+    process before curves.png was written."""
+    out = tmp_path / "run"
+    cfg = CFG.replace(total_steps=256)  # 2 chunks
+
+    def signal_at_the_last(steps, seen=[]):  # noqa: B006  (counts the chunks)
+        seen.append(steps)
+        if len(seen) == cfg.num_chunks:
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    with pytest.raises(RunInterrupted, match=r"stopped by SIGTERM: .* holds chunks 0\.\.1 of 2"):
+        Run(cfg, out, num_seeds=1, progress=False).train(handle_signals=True,
+                                                         on_chunk=signal_at_the_last)
+    assert (out / "curves.png").stat().st_size > 1000
+    assert len(rows(out)) == cfg.num_chunks
+    assert not (out / rundir.LOCK).exists()

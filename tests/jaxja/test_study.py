@@ -39,7 +39,7 @@ def test_every_claim_has_a_section_with_a_verdict(smoke):
         for figure in section["figures"]:
             assert (smoke / figure).stat().st_size > 1000, figure
     assert "## What was run" in report
-    for name in run_specs(BUDGETS["smoke"], smoke, 2):
+    for name in run_specs(BUDGETS["smoke"], 2):
         assert f"| {name} |" in report
 
 
@@ -109,7 +109,7 @@ def test_the_experts_claim_keeps_the_expert_frozen(smoke):
 
 
 def test_resume_trains_nothing_and_keeps_the_report(smoke):
-    specs = run_specs(BUDGETS["smoke"], smoke, 2)
+    specs = run_specs(BUDGETS["smoke"], 2)
     assert train_runs(specs.values(), smoke, progress=False) == []
     before = json.loads((smoke / "results.json").read_text())["claims"]["meetup"]
     reproduce("smoke", smoke, only="meetup", resume=True, progress=False)
@@ -143,12 +143,12 @@ def test_claims_parse_in_report_order():
 
 
 def test_every_claim_run_is_planned_and_experts_come_first():
-    specs = run_specs(BUDGETS["cpu"], pathlib.Path("/study"), 2)
+    specs = run_specs(BUDGETS["cpu"], 2)
     for claim in CLAIMS:
         assert set(claim_runs(claim)) <= set(specs)
     novices = specs["tasklist-novices-ja"]
     assert novices.needs == "tasklist-expert"
-    assert novices.config.experts == "/study/runs/tasklist-expert"
+    assert novices.config.experts == "../tasklist-expert"  # beside it: the study can move
     assert novices.config.expert_positions(3) == (0,)
     assert specs["tasklist-alone-ja"].config.experts == ""
     assert dict(specs["meetup-ja"].config.env_overrides)["size"] == 8
@@ -275,15 +275,15 @@ def test_a_study_killed_during_a_run_resumes_to_the_same_numbers(smoke, tmp_path
         assert got["runs"][name]["final_eval_return"] == want["runs"][name]["final_eval_return"]
 
 
-def test_the_paper_budgets_estimate_sums_its_matrix(tmp_path):
+def test_the_paper_budgets_estimate_sums_its_matrix():
     """The header's GPU-time bound: every run's steps times its method's FLOPs per step, at
     the H100's peak; the FLOPs per step are the bench's own count (its committed results)."""
     from jaxja.study import report
 
-    specs = run_specs(BUDGETS["paper"], tmp_path, BUDGETS["paper"].seeds)
+    specs = run_specs(BUDGETS["paper"], BUDGETS["paper"].seeds)
     flops = sum(s.config.total_steps * s.seeds * (353e6 if s.config.method == "maddpg"
                                                   else 255e6) for s in specs.values())
-    text = report._paper_budget(tmp_path)
+    text = report._paper_budget()
     assert "16 runs of 5 seeds (tasklist-expert: 1)" in text
     assert "1.90 billion env steps" in text
     assert f"{flops / 67e12 / 3600:.1f} hours on one H100" in text
@@ -294,3 +294,50 @@ def test_the_paper_budgets_estimate_sums_its_matrix(tmp_path):
         if r["method"] in ("ja", "maddpg"):  # attention and ippo have no bonus or fewer FLOPs
             per_step = r["flops_per_update"] / (r["num_envs"] * r["rollout_len"])
             assert per_step == pytest.approx(report.PAPER_FLOPS_PER_STEP[kind], rel=0.01)
+
+
+def test_a_study_without_its_checkpoints_reports_the_same(smoke, tmp_path):
+    """A committed study keeps what it measured, not its checkpoints: with every run's
+    checkpoints removed, --report-only finds the runs finished, measures nothing again and
+    keeps the attention pictures it drew."""
+    import shutil
+
+    bare = tmp_path / "bare"
+    shutil.copytree(smoke, bare)
+    for path in bare.glob("runs/*/checkpoints"):
+        shutil.rmtree(path)
+    evals = sorted(p.name for p in (bare / "evals").iterdir())
+    reproduce("smoke", bare, report_only=True, progress=False)
+    got, want = (json.loads((d / "results.json").read_text()) for d in (bare, smoke))
+    assert got["claims"] == want["claims"]
+    assert sorted(p.name for p in (bare / "evals").iterdir()) == evals
+    assert got["claims"]["attention"]["figures"] == want["claims"]["attention"]["figures"]
+    assert all(chunks_done(run_dir(bare, n)) == s.config.num_chunks
+               for n, s in run_specs(BUDGETS["smoke"], 2).items())
+
+
+def test_the_hours_are_counted_per_machine(tmp_path):
+    """Each chunk's hours go to the machine its train call ran on (machines.jsonl); a run
+    trained before machines were recorded is counted apart."""
+    from jaxja.run.rundir import append_rows
+    from jaxja.study.report import _chunk_hours, _hours_text
+
+    specs = run_specs(BUDGETS["smoke"], 2)
+    a, b = specs["meetup-ja"], specs["meetup-ippo"]
+    steps = a.config.steps_per_chunk * a.seeds
+    for spec, rates in ((a, (steps / 3600, steps / 1800)), (b, (steps / 7200,))):
+        path = run_dir(tmp_path, spec.name)
+        path.mkdir(parents=True)
+        rows = [{"seed": s, "chunk": c, "steps_per_s": r} for c, r in enumerate(rates)
+                for s in range(spec.seeds)]
+        append_rows(path / "metrics.csv", ["seed", "chunk", "steps_per_s"], rows, 0)
+    lines = [{"first_chunk": 0, "cpu": "X", "cores": 2}, {"first_chunk": 1, "cpu": "Y",
+                                                          "cores": 1}]
+    (run_dir(tmp_path, "meetup-ja") / "machines.jsonl").write_text(
+        "\n".join(json.dumps(m) for m in lines) + "\n{cut short")
+    hours = _chunk_hours(tmp_path, specs)
+    assert hours == pytest.approx({"X, 2 cores": 1.0, "Y, 1 core": 0.5,
+                                   "machine not recorded": 2.0})
+    assert _hours_text(hours) == ("3.50 hours in all: 2.00 on machine not recorded, 1.00 on "
+                                  "X, 2 cores, 0.50 on Y, 1 core")
+    assert _hours_text({"X, 2 cores": 1.0}) == "1.00 hours in all (X, 2 cores)"
