@@ -161,10 +161,14 @@ def test_resume_reads_the_runs_own_env_devices(tmp_path):
     (out / "run.json").write_text(json.dumps({"num_seeds": 3, "seed": 0}))
     (out / "config.json").write_text(json.dumps({"env_devices": 2}))
     args = _parser().parse_args(["train", "--out", str(out), "--resume"])
-    assert _run_layout(args) == (3, 2)
+    assert _run_layout(args) == (3, 2, None)  # a run from before seed devices were recorded
+    (out / "run.json").write_text(json.dumps({"num_seeds": 3, "seed": 0, "devices": 3}))
+    assert _run_layout(args) == (3, 2, 3)  # the seed devices it was trained on
+    args = _parser().parse_args(["train", "--out", str(out), "--resume", "--devices", "1"])
+    assert _run_layout(args) == (3, 2, 1)  # the flag wins
     args = _parser().parse_args(["train", "--out", str(out), "--env-devices", "2",
                                       "--seeds", "4"])
-    assert _run_layout(args) == (4, 2)
+    assert _run_layout(args) == (4, 2, None)
 
 
 def test_a_resumed_sweep_reads_its_own_env_devices(tmp_path):
@@ -173,7 +177,11 @@ def test_a_resumed_sweep_reads_its_own_env_devices(tmp_path):
     (tmp_path / "sweep.json").write_text(json.dumps({"num_seeds": 2, "seed": 0, "grid": {},
                                                      "config": {"env_devices": 2}}))
     args = _parser().parse_args(["sweep", "--out", str(tmp_path), "--resume"])
-    assert _sweep_layout(args) == (2, 2)
+    assert _sweep_layout(args) == (2, 2, None)
+    (tmp_path / "sweep.json").write_text(json.dumps({"num_seeds": 2, "seed": 0, "grid": {},
+                                                     "config": {"env_devices": 2},
+                                                     "devices": 1}))
+    assert _sweep_layout(args) == (2, 2, 1)
 
 
 # On 2 host devices (set before JAX starts): shard_map computes what the emulation computes,
