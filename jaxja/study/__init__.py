@@ -49,6 +49,7 @@ def reproduce(budget: str, out: str | pathlib.Path, only: str | None = None,
         if (run_dir(out, spec.name) / "config.json").exists():
             check_same_run(spec, run_dir(out, spec.name))
     ctx, sections, t0 = Context(out, plan, specs), {}, time.perf_counter()
+    measured_on: dict[str, tuple[str, ...]] = {}  # the finished runs each section read
     bar = tqdm(total=sum(steps_left(s, out) for s in todo), unit="step", desc="study",
                disable=not progress, dynamic_ncols=True)
     try:
@@ -56,15 +57,16 @@ def reproduce(budget: str, out: str | pathlib.Path, only: str | None = None,
             names = _ordered(specs, (claim,))
             bar.set_description(f"study: {claim}")
             train_runs(names, out, progress=False, on_steps=bar.update)
-            sections[claim] = ANALYSES[claim](ctx)
-            _write(out, ctx, sections, time.perf_counter() - t0)
+            if measured_on.get(claim) != ctx.available(claim):  # else measured on these runs
+                _measure(ctx, claim, sections, measured_on)
+            _write(out, ctx, sections, measured_on, time.perf_counter() - t0)
     except RunInterrupted as stop:
         raise RunInterrupted(f"study stopped: what is finished is kept in {out}; continue "
                              f"with `jaxja reproduce --budget {budget} --out {out} --resume`",
                              stop.signum, stop.busy) from None
     finally:
         bar.close()
-    return _write(out, ctx, sections, time.perf_counter() - t0)
+    return _write(out, ctx, sections, measured_on, time.perf_counter() - t0)
 
 
 def _check_out(out: pathlib.Path, resume: bool) -> None:
@@ -103,15 +105,21 @@ def _measurable(ctx: Context, claim: str) -> bool:
     return claim in _PARTIAL and len(done) >= least and set(_PARTIAL[claim]) <= set(done)
 
 
+def _measure(ctx: Context, claim: str, sections: dict[str, Section],
+             measured_on: dict[str, tuple[str, ...]]) -> None:
+    measured_on[claim] = ctx.available(claim)
+    sections[claim] = ANALYSES[claim](ctx)
+
+
 def _write(out: pathlib.Path, ctx: Context, sections: dict[str, Section],
-           seconds: float) -> pathlib.Path:
+           measured_on: dict[str, tuple[str, ...]], seconds: float) -> pathlib.Path:
     """The report of the claims measured now, and of those whose runs were trained before."""
     missing = {}
     for claim in CLAIMS:
         if claim in sections:
             continue
         if _measurable(ctx, claim):
-            sections[claim] = ANALYSES[claim](ctx)
+            _measure(ctx, claim, sections, measured_on)
         else:
             missing[claim] = "not run yet (`--only " + claim + " --resume`)"
     ordered = {c: sections[c] for c in CLAIMS if c in sections}

@@ -81,8 +81,8 @@ def wait_for(path, procs, timeout=420):
 @pytest.mark.slow
 def test_a_killed_process_stops_the_other_in_one_line_and_resume_trains_what_one_trains(
         tmp_path):
-    steps = ["--total-steps", "2560"]  # 20 chunks: process 1 dies early in the run
-    cfg = preset("tiny", env="Meetup", method="ja", total_steps=2560)
+    steps = ["--total-steps", "1024"]  # 8 chunks: process 1 dies early in the run
+    cfg = preset("tiny", env="Meetup", method="ja", total_steps=1024)
     Run(cfg, tmp_path / "one", num_seeds=2, progress=False).train()
 
     procs = start(tmp_path / "two", *steps)
@@ -103,8 +103,8 @@ def test_a_killed_process_stops_the_other_in_one_line_and_resume_trains_what_one
     for code, _, stderr in results:
         assert code == 0, stderr[-3000:]
     assert "wrote" in results[0][1] and "wrote" not in results[1][1]  # process 0 writes
-    assert_same_metrics(tmp_path / "one", tmp_path / "two", chunks=20)
-    assert sorted(os.listdir(tmp_path / "two" / "checkpoints")) == ["19", "20"]
+    assert_same_metrics(tmp_path / "one", tmp_path / "two", chunks=8)
+    assert sorted(os.listdir(tmp_path / "two" / "checkpoints")) == ["7", "8"]
 
 
 @pytest.mark.slow

@@ -108,14 +108,23 @@ def test_the_experts_claim_keeps_the_expert_frozen(smoke):
         jax.tree.map(np.testing.assert_array_equal, got, expert)
 
 
-def test_resume_trains_nothing_and_keeps_the_report(smoke):
+def test_resume_trains_nothing_and_keeps_the_report(smoke, monkeypatch):
+    from jaxja.study.claims import ANALYSES
+
     specs = run_specs(BUDGETS["smoke"], 2)
     assert train_runs(specs.values(), smoke, progress=False) == []
     before = json.loads((smoke / "results.json").read_text())["claims"]["meetup"]
-    reproduce("smoke", smoke, only="meetup", resume=True, progress=False)
+    measured = []
+    counted = {c: (lambda ctx, c=c, f=f: measured.append(c) or f(ctx))
+               for c, f in ANALYSES.items()}
+    monkeypatch.setattr("jaxja.study.ANALYSES", counted)
+    reproduce("smoke", smoke, only="meetup,staghunt", resume=True, progress=False)
     after = json.loads((smoke / "results.json").read_text())
     assert after["claims"]["meetup"]["lines"] == before["lines"]
     assert set(after["claims"]) == set(CLAIMS)  # the other claims are read back from the runs
+    # regression: a claim measured for the report after an earlier claim was measured again
+    # when its own turn came, its runs unchanged (the attention pictures were drawn twice)
+    assert sorted(measured) == sorted(CLAIMS)
 
 
 def test_a_started_study_needs_resume_and_the_same_settings(smoke, capsys):
