@@ -295,6 +295,11 @@ def _mean_over_variants(row: dict[str, dict]) -> np.ndarray | None:
     return np.mean(values, axis=0) if values else None
 
 
+# The expert has learned the task when its greedy policy reaches the goal in half its
+# episodes (docs/learning.md's target).
+EXPERT_GOAL = 0.5
+
+
 def experts(ctx: Context) -> Section:
     expert, *novices = claim_runs("experts")
     for rows in (ctx.rows(n) for n in novices):
@@ -304,15 +309,20 @@ def experts(ctx: Context) -> Section:
               ("eval_stoch_return", "all agents, stochastic"))
     fig = _curves(ctx, tuple(novices), panels, "experts.png", "TaskList-Experts")
     signs, words, pairs = _pairs(ctx, tuple(novices), "novice_return")
-    skill = stats.per_seed(ctx.rows(expert), "eval_return", last=3)
-    lines = [f"The expert (TaskList alone, attention, 1 seed) ends at greedy return "
-             f"{stats.fmt(skill)} (1 is the goal reached after all tasks, "
-             f"{ctx.budget.steps['expert']:,} steps).", ""] + _finals(
+    rows = ctx.rows(expert)
+    goal, sampled = (stats.per_seed(rows, k, last=3)
+                     for k in ("eval_goals_reached", "eval_stoch_goals_reached"))
+    lines = [f"The expert (TaskList alone, attention, 1 seed, "
+             f"{ctx.budget.steps['expert']:,} steps) reaches the goal (after all five tasks) "
+             f"in {stats.fmt(goal)} of its greedy episodes and {stats.fmt(sampled)} of its "
+             f"sampled ones (it samples beside the novices), over its last 3 evaluations; "
+             f"greedy return {stats.fmt(stats.per_seed(rows, 'eval_return', last=3))}.",
+             ""] + _finals(
         ctx, tuple(novices), ("novice_return", "eval_tasks_completed")) + [
         "", "Novices' return averaged over training:", ""] + pairs
     verdict = stats.ordered_verdict(signs)
     why = "novices' return over training: " + "; ".join(words)
-    if np.mean(skill) < 0.5:
+    if np.mean(goal) < EXPERT_GOAL:
         verdict, why = stats.INCONCLUSIVE, f"the expert did not learn the task ({why})"
     return _section(ctx, "experts", "Social learning with an expert: TaskList (5.3)",
                     "novices beside a frozen expert learn faster with the bonus than without "

@@ -48,11 +48,12 @@ BUDGETS = {
              "verdicts mean nothing."),
     # Every method of a comparison trains the same env steps (MADDPG too), on the tasks as
     # the `small` preset learns them (docs/learning.md): ja reaches Meetup's meetings by
-    # 491,520 steps and ColorGather's return by 81,920; the TaskList expert (seed 0) does the
-    # task list in 0.88 of its greedy episodes at 983,040. StagHunt's stag is not learned.
+    # 491,520 steps and ColorGather's return by 81,920; the TaskList expert reaches the goal
+    # in half its greedy episodes by 983,040 for one seed, 300k steps later for another: it
+    # trains the preset's 1,966,080. StagHunt's stag is not learned.
     "cpu": Budget("cpu", "small", seeds=3, steps=dict(
         meetup=491_520, maddpg_meetup=491_520, staghunt=491_520, maddpg_staghunt=491_520,
-        colorgather=245_760, divergences=491_520, expert=983_040, novices=491_520),
+        colorgather=245_760, divergences=491_520, expert=1_966_080, novices=491_520),
         eval_every=dict(meetup=40_960, other=40_960), generalisation_episodes=30,
         attention_episodes=16, cost_repeats=5, sizes=dict(TaskList=8),
         note="3 seeds per run (the expert: 1), each method of a comparison at the same env "

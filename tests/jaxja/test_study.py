@@ -350,3 +350,31 @@ def test_the_hours_are_counted_per_machine(tmp_path):
     assert _hours_text(hours) == ("3.50 hours in all: 2.00 on machine not recorded, 1.00 on "
                                   "X, 2 cores, 0.50 on Y, 1 core")
     assert _hours_text({"X, 2 cores": 1.0}) == "1.00 hours in all (X, 2 cores)"
+
+
+@pytest.mark.parametrize("greedy_goal, learned", [(0.4, False), (0.6, True)])
+def test_the_expert_is_judged_by_the_goal_its_greedy_policy_reaches(tmp_path, greedy_goal,
+                                                                     learned):
+    """A high return (most of the tasks) is not the task list: the experts' verdict is
+    inconclusive unless the expert's greedy policy reaches the goal in half its episodes."""
+    from jaxja.study import claims
+
+    specs = run_specs(BUDGETS["smoke"], 2)
+    expert = [{"seed": 0, "chunk": c, "env_steps": 100.0 * c, "eval_return": 4.4,
+               "eval_goals_reached": greedy_goal, "eval_stoch_goals_reached": 0.9}
+              for c in range(4)]
+
+    def novices(level):
+        return [{"seed": s, "chunk": c, "env_steps": 100.0 * c, "eval_return": level,
+                 "eval_return_agent1": level + s, "eval_return_agent2": level,
+                 "eval_stoch_return": level, "eval_tasks_completed": level}
+                for s in range(2) for c in range(4)]
+
+    rows = {"tasklist-expert": expert, "tasklist-novices-ja": novices(3.0),
+            "tasklist-novices-attention": novices(2.0), "tasklist-alone-ja": novices(1.0)}
+    ctx = claims.Context(tmp_path, BUDGETS["smoke"], specs, _rows=rows)
+    ctx.finished = lambda name: True
+    section = claims.experts(ctx)
+    assert ("the expert did not learn the task" in section.why) == (not learned)
+    assert (section.verdict == stats.INCONCLUSIVE) == (not learned)
+    assert f"in {stats.fmt(np.array([greedy_goal]))} of its greedy episodes" in section.lines[0]
