@@ -338,19 +338,22 @@ def divergences(ctx: Context) -> Section:
               panels=(("eval_return", "greedy return"), ("eval_meetings", "meetings")),
               baselines={"eval_return": ctx.random(names[0])}, dpi=80)
     values = {k: stats.per_seed(v, "eval_return") for k, v in rows.items()}
-    signs, lines = [], [f"Greedy return averaged over training up to step {upto:,.0f}:", ""]
+    signs, words = [], []
+    lines = [f"Greedy return averaged over training up to step {upto:,.0f}:", ""]
     for k, v in values.items():
         lines.append(f"- {k}: {stats.fmt(v)}")
     for other in (k for k in values if k != "jsd"):
         c = ctx.compare(values["jsd"], values[other])
         signs.append(c.sign)
+        words.append(f"jsd vs {other} {c.sign} (P {stats.interval(c.improvement)})")
         lines.append(f"- jsd vs {other}: {c.text()}")
     learned = np.mean(values["jsd"]) > ctx.random(names[0])
+    pairs = "; ".join(words)
     if any(s != stats.SAME for s in signs):
-        verdict, why = stats.NOT_REPRODUCED, "a divergence differs beyond seed noise"
+        verdict, why = stats.NOT_REPRODUCED, f"a divergence differs beyond seed noise: {pairs}"
     else:
         verdict = stats.REPRODUCED if learned else stats.INCONCLUSIVE
-        why = "no divergence told apart" + ("" if learned else ", none above random")
+        why = f"no divergence told apart: {pairs}" + ("" if learned else ", none above random")
     return _section(ctx, "divergences", "Divergences: KL, JSD and clipped JSD (appendix)",
                     "no significant difference between the three divergences in Meetup.",
                     lines, verdict, why, ["figures/divergences.png"])

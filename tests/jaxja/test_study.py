@@ -378,3 +378,25 @@ def test_the_expert_is_judged_by_the_goal_its_greedy_policy_reaches(tmp_path, gr
     assert ("the expert did not learn the task" in section.why) == (not learned)
     assert (section.verdict == stats.INCONCLUSIVE) == (not learned)
     assert f"in {stats.fmt(np.array([greedy_goal]))} of its greedy episodes" in section.lines[0]
+
+
+def test_the_divergences_verdict_names_each_pair_and_its_interval(tmp_path):
+    from jaxja.study import claims
+
+    specs = run_specs(BUDGETS["smoke"], 2)
+
+    def run(level):
+        return [{"seed": s, "chunk": c, "env_steps": 100.0 * c, "eval_return": level + 0.1 * s,
+                 "eval_meetings": 0.5} for s in range(3) for c in range(4)]
+
+    (tmp_path / "evals").mkdir()
+    (tmp_path / "evals" / "random-Meetup-meetup-ja.json").write_text('{"return": 1.0}')
+    ctx = claims.Context(tmp_path, BUDGETS["smoke"], specs, _rows={
+        "meetup-ja": run(9.0), "meetup-ja-kl": run(6.0), "meetup-ja-clipped_jsd": run(9.0)})
+    ctx.finished = lambda name: True
+    section = claims.divergences(ctx)
+    assert section.verdict == stats.NOT_REPRODUCED
+    same = np.array([9.0, 9.1, 9.2])
+    tie = stats.interval(ctx.compare(same, same).improvement)
+    assert section.why == ("a divergence differs beyond seed noise: jsd vs kl > (P 1.00 "
+                           f"[1.00, 1.00]); jsd vs clipped_jsd ~ (P {tie})")
