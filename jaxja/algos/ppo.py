@@ -292,9 +292,10 @@ def make_ppo(config: TrainConfig, mesh: Any = None, experts: Experts | None = No
     agents = Agents(config.method, config.net, base_env.num_agents)
     tx = ppo_optimizer(config)
     init = functools.partial(init_state, env, agents, tx, config.num_envs)
-    state_like = jax.eval_shape(init, jax.random.PRNGKey(0))
+    # Traced only where needed (experts, the env split): tracing the init costs ~0.5 s.
+    state_like = functools.cache(lambda: jax.eval_shape(init, jax.random.PRNGKey(0)))
     if experts is not None:
-        check_fits(experts, state_like.params)
+        check_fits(experts, state_like().params)
     evaluate = make_evaluate(base_env, agents, config.eval_episodes, config.divergence,
                              config.aggregation, config.clip_threshold)
     policy_params = lambda s: s.params  # noqa: E731
@@ -307,7 +308,7 @@ def make_ppo(config: TrainConfig, mesh: Any = None, experts: Experts | None = No
         if config.env_devices > 1:
             update = env_split.split_envs(
                 functools.partial(update, axis=env_split.ENV_AXIS),
-                mesh or env_split.run_mesh(1, config.env_devices), state_like)
+                mesh or env_split.run_mesh(1, config.env_devices), state_like())
         return run_chunk(update, evaluate, policy_params, config.updates_per_chunk, state,
                          nan_mean=("ja_bonus", "divergence"))
 

@@ -12,11 +12,11 @@ import numpy as np
 import jaxja_envs
 from jaxja.algos.evaluation import make_evaluate
 from jaxja.algos.learner import Learner
-from jaxja.algos.methods import make_learner
 from jaxja.config import TrainConfig
 from jaxja.run import rundir
 from jaxja.run.checkpoints import Checkpoints
 from jaxja.run.devices import seed_devices, seed_sharding
+from jaxja.run.programs import programs
 
 
 class FinishedRun(NamedTuple):
@@ -42,7 +42,7 @@ def open_run(run_dir: str | pathlib.Path) -> FinishedRun:
     config = config.validate()
     rows = rundir.read_run_rows(out) or rundir.default_rows(seed, num_seeds)
     sharding = seed_sharding(seed_devices(len(rows), None, 1), 1)
-    return FinishedRun(out, config, len(rows), seed, rows, make_learner(config, sharding.mesh),
+    return FinishedRun(out, config, len(rows), seed, rows, programs(config, sharding).learner,
                        Checkpoints(out), sharding)
 
 
@@ -53,7 +53,7 @@ def load_run(run_dir: str | pathlib.Path) -> tuple[FinishedRun, Any]:
     if run.checkpoints.latest() is None:
         raise FileNotFoundError(f"{run_dir} has no checkpoint yet")
     keys = jax.vmap(jax.random.PRNGKey)(np.array([row["seed"] for row in run.rows]))
-    like = jax.eval_shape(jax.jit(jax.vmap(run.learner.init), out_shardings=run.sharding), keys)
+    like = jax.eval_shape(programs(run.config, run.sharding).init, keys)
     state, _ = run.checkpoints.restore_latest_good(like)
     return run, state
 

@@ -26,7 +26,6 @@ from tqdm.auto import tqdm
 from jaxja.algos.evaluation import random_policy_return
 from jaxja.algos.hparams import check_row_settings, hparams
 from jaxja.algos.hparams import stack as stack_hparams
-from jaxja.algos.methods import make_learner
 from jaxja.config import TrainConfig
 from jaxja.run import distributed, rundir
 from jaxja.run.checkpoints import Checkpoints
@@ -35,6 +34,7 @@ from jaxja.run.experts import load_experts
 from jaxja.run.interrupts import NoSignals, RunInterrupted, StopOnSignal
 from jaxja.run.machine import record_machine
 from jaxja.run.plots import plot_runs, read_metrics
+from jaxja.run.programs import programs
 from jaxja.run.rundir import RunDirError  # noqa: F401  (part of the runner's API)
 
 FIRST_COLUMNS = ("seed", "chunk", "env_steps", "eval_return", "train_return", "ja_bonus",
@@ -97,7 +97,7 @@ class Run:
             self.config, self.num_seeds, self.seed = config, num_seeds, seed
             self.progress = progress and distributed.is_writer()
             experts = load_experts(config, config.make_env().num_agents, self.out)
-            self.learner = make_learner(config, self.sharding.mesh, experts)
+            self.learner, self._init, self._chunk = programs(config, self.sharding, experts)
             self.checkpoints = Checkpoints(self.out) if distributed.is_writer() else None
             self.tensorboard = None  # jaxja/run/logging_tb.py: RUN/tensorboard/seed_N/
             if tensorboard and self.writer:
@@ -108,9 +108,6 @@ class Run:
         except BaseException:
             self.release()
             raise
-        self._init = jax.jit(jax.vmap(self.learner.init), out_shardings=self.sharding)
-        self._chunk = jax.jit(jax.vmap(self.learner.chunk), in_shardings=self.sharding,
-                              out_shardings=self.sharding)
         # The continuous settings enter as inputs, one value per row (jaxja.algos.hparams).
         self.hparams = distributed.to_global(row_hparams(config, self.rows), self.sharding)
 

@@ -4,16 +4,15 @@ the last good checkpoint."""
 import csv
 
 import jax
-import numpy as np
 import pytest
 
-import jaxja.run.runner as runner_mod
+import jaxja.run.programs as programs_mod
 from jaxja.config import preset
 from jaxja.run.runner import NonFiniteLossError, Run
 
 
 def test_non_finite_loss_stops_and_keeps_the_last_good_checkpoint(tmp_path, monkeypatch):
-    real = runner_mod.make_learner
+    real = programs_mod.make_learner
 
     def poisoned(config, mesh=None, experts=None):
         learner = real(config, mesh, experts)
@@ -27,7 +26,7 @@ def test_non_finite_loss_stops_and_keeps_the_last_good_checkpoint(tmp_path, monk
 
         return learner._replace(chunk=chunk)
 
-    monkeypatch.setattr(runner_mod, "make_learner", poisoned)
+    monkeypatch.setattr(programs_mod, "make_learner", poisoned)
     cfg = preset("tiny", method="attention", total_steps=512)
     run = Run(cfg, tmp_path / "run", progress=False)
     with pytest.raises(NonFiniteLossError, match=r"update 3 .*chunk 1.*last good checkpoint"):
@@ -35,4 +34,3 @@ def test_non_finite_loss_stops_and_keeps_the_last_good_checkpoint(tmp_path, monk
     assert run.checkpoints.latest() == 1  # the chunk before the bad one
     with open(tmp_path / "run" / "metrics.csv", newline="") as f:
         assert [int(r["chunk"]) for r in csv.DictReader(f)] == [0]
-    assert np.isfinite(1.0)

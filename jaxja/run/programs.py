@@ -1,0 +1,51 @@
+"""A run's learner and its two jitted programs (init and chunk, vmapped over seeds), kept per
+process: a second `Run` of the same settings (a resume, a notebook cell run again, a run read
+back for evaluation) reuses them instead of tracing, lowering and compiling again (about 5 s
+for the `tiny` preset, more for the larger ones).
+
+The cache is keyed on the learner's builder, the config and the sharding; learners with
+experts (their parameters live in the program) are built fresh each time.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any, NamedTuple
+
+import jax
+
+from jaxja.algos.methods import make_learner
+from jaxja.config import TrainConfig
+
+CACHED = 4  # programs kept per process: each holds its compiled executables
+
+
+class Programs(NamedTuple):
+    learner: Any  # jaxja.algos.learner.Learner
+    init: Any  # jit(vmap(learner.init)): seed keys -> state
+    chunk: Any  # jit(vmap(learner.chunk)): (state, hparams) -> (state, metrics)
+
+
+def programs(config: TrainConfig, sharding: Any, experts: Any = None) -> Programs:
+    """The learner of `config` and its programs, with every leaf's seed axis on `sharding`."""
+    if experts is not None:
+        return _build(make_learner, config, sharding, experts)
+    return _cached(make_learner, config, sharding)
+
+
+def clear() -> None:
+    """Forget the kept programs (their executables are freed with the last run using them)."""
+    _cached.cache_clear()
+
+
+def _build(build: Any, config: TrainConfig, sharding: Any, experts: Any = None) -> Programs:
+    learner = build(config, sharding.mesh, experts)
+    return Programs(learner,
+                    jax.jit(jax.vmap(learner.init), out_shardings=sharding),
+                    jax.jit(jax.vmap(learner.chunk), in_shardings=sharding,
+                            out_shardings=sharding))
+
+
+@functools.lru_cache(maxsize=CACHED)
+def _cached(build: Any, config: TrainConfig, sharding: Any) -> Programs:
+    return _build(build, config, sharding)
