@@ -4,7 +4,9 @@ back for evaluation) reuses them instead of tracing, lowering and compiling agai
 for the `tiny` preset, more for the larger ones).
 
 The cache is keyed on the learner's builder, the config and the sharding; learners with
-experts (their parameters live in the program) are built fresh each time.
+experts (their parameters live in the program) are built fresh each time. Code that changes
+what a name builds in the same process (an env registered again under its old name) calls
+`clear()` first.
 """
 
 from __future__ import annotations
