@@ -127,6 +127,17 @@ def mean_pairwise_divergence(
     return d.sum(axis=(-2, -1)) / pairs
 
 
+def shared_top_cell(maps: jax.Array) -> jax.Array:
+    """1.0 where every agent's map peaks on the same cell, else 0.0: [..., A, H, W] -> [...].
+
+    The paper's Figure 4 reads joint attention this way; unlike the JSD it ignores how the
+    rest of each map is spread. Ties go to the first cell in row-major order. 1.0 for a single
+    agent.
+    """
+    top = maps.reshape(maps.shape[:-2] + (-1,)).argmax(-1)  # [..., A]
+    return (top == top[..., :1]).all(-1).astype(jnp.float32)
+
+
 def beta_schedule(
     env_steps: jax.Array | int | float,
     beta_max: float = 1e-2,

@@ -40,7 +40,8 @@ def greedy_policy(agents: Any, params: Any, divergence: str = "jsd",
     """A rollout policy of the agents' argmax actions (epsilon-greedy ones with `epsilon` >
     0; sampled ones where `greedy` is False). `greedy` and `epsilon` may be traced (the
     evaluation vmaps its passes over them); it records (r_JA [N], divergence [N]) of the
-    attention maps when the agents have attention."""
+    attention maps when the agents have attention, and whether the agents' maps peak on one
+    cell [N]."""
 
     def policy(carry, obs, first, key):
         carry, logits, maps = step_logits(agents, params, carry, agent_major(obs), first)
@@ -51,7 +52,8 @@ def greedy_policy(agents: Any, params: Any, divergence: str = "jsd",
         if maps is not None:
             per_env = maps.swapaxes(0, 1)  # [N, A, H, W]
             out = (bonus.ja_bonus(per_env, divergence, aggregation, clip_threshold)[:, 0],
-                   bonus.mean_pairwise_divergence(per_env, divergence, clip_threshold))
+                   bonus.mean_pairwise_divergence(per_env, divergence, clip_threshold),
+                   bonus.shared_top_cell(per_env))
         return carry, actions.T, out
 
     return policy
@@ -112,12 +114,11 @@ def make_evaluate(env: Any, agents: Any, num_episodes: int, divergence: str = "j
         if ret.shape[-1] > 1:  # who earns it (novices beside experts, for one)
             out.update({f"return_agent{i}": ret[:, i].mean() for i in range(ret.shape[-1])})
         if agents.has_attention:
-            r_ja, div = traj.out
-            per_step = jnp.stack([(r_ja * alive).sum(1), (div * alive).sum(1)], -1)  # [T, 2]
-            total = running_sum(per_step)
-            out["ja_bonus"], out["divergence"] = total[0] / steps, total[1] / steps
+            per_step = jnp.stack([(x * alive).sum(1) for x in traj.out], -1)  # [T, 3]
+            total = running_sum(per_step) / steps
+            out["ja_bonus"], out["divergence"], out["shared_top_cell"] = total
         else:
-            out["ja_bonus"] = out["divergence"] = jnp.float32(jnp.nan)
+            out["ja_bonus"] = out["divergence"] = out["shared_top_cell"] = jnp.float32(jnp.nan)
         for name, e in traj.info["events"].items():
             out[name] = (e * alive).sum(0).mean()
         return out
