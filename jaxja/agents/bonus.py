@@ -113,6 +113,22 @@ def ja_bonus(
     return jnp.broadcast_to(total[..., None], d.shape[:-1])
 
 
+def divergence_to_others(own: jax.Array, maps: jax.Array, agent: jax.Array | int,
+                         kind: Kind = "jsd", clip_threshold: float = CLIP_THRESHOLD) -> jax.Array:
+    """sum_{j != agent} D(own || maps[j]): own [..., H, W], maps [..., A, H, W] -> [...].
+
+    Agent `agent`'s own share of the per-agent bonus (minus it), as a loss on its own map; the
+    other agents' maps are held fixed (their gradient stopped).
+    """
+    _check_kind(kind)
+    others = jax.lax.stop_gradient(maps)
+    if kind == "clipped_jsd":
+        own, others = clipped_maps(own, clip_threshold), clipped_maps(others, clip_threshold)
+    p = jnp.broadcast_to(own[..., None, :, :], others.shape)
+    d = kl(p, others) if kind == "kl" else jsd(p, others)  # [..., A]
+    return jnp.where(jnp.arange(maps.shape[-3]) == agent, 0.0, d).sum(-1)
+
+
 def mean_pairwise_divergence(
     maps: jax.Array, kind: Kind = "jsd", clip_threshold: float = CLIP_THRESHOLD
 ) -> jax.Array:

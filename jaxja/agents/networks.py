@@ -111,7 +111,10 @@ class _AttentionStep(nn.Module):
         cfg = self.cfg
         state = _reset(state, start)
         c, h = state
-        q = nn.Dense(cfg.attention_dim, name="query")(jnp.concatenate([c, h], axis=-1))
+        # The paper's query reads the LSTM state; with shared keys the agent's own inputs
+        # join it, so that where it is can steer where it looks.
+        q_in = [c, h, scalars] if cfg.shared_keys else [c, h]
+        q = nn.Dense(cfg.attention_dim, name="query")(jnp.concatenate(q_in, axis=-1))
         q = q.reshape(q.shape[0], cfg.num_heads, cfg.head_dim)
         logits = jnp.einsum("bhnd,bhd->bhn", keys, q)  # no 1/sqrt(d), as in the paper
         weights = jax.nn.softmax(logits, axis=-1)  # over all H*W cells, per head

@@ -23,7 +23,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from jaxja.agents import bonus
+from jaxja.agents import bonus, mean_attention
 from jaxja.agents.io import add_time, agent_major
 from jaxja.agents.policy import Agents, one_image
 from jaxja.algos import env_split
@@ -82,11 +82,13 @@ class Batch(NamedTuple):
     values: jax.Array
     advantages: jax.Array
     targets: jax.Array
+    maps: Any = None  # [T, N, A, H, W] every agent's rollout maps (for bonus_grad_coef > 0)
+    agent: Any = None  # int [A]: which agent each row of the other fields is
 
 
-# Over agents; the episode starts are shared.
+# Over agents; the episode starts and the rollout maps are shared.
 _AGENT_AXES = Batch(carry0=0, obs=0, starts=None, actions=0, log_probs=0, values=0,
-                    advantages=0, targets=0)
+                    advantages=0, targets=0, maps=None, agent=0)
 
 
 def init_state(env: Any, agents: Agents, tx: optax.GradientTransformation, num_envs: int,
@@ -174,7 +176,7 @@ def advantages(config: TrainConfig, traj: Rollout, rewards: jax.Array,
 def ppo_loss(model: Any, config: TrainConfig, params: Any,
              batch: Batch) -> tuple[jax.Array, Metrics]:
     """One agent's clipped PPO loss on `batch` (its fields without the agent axis)."""
-    _, (logits, values, _) = model.apply(params, batch.carry0, batch.obs, batch.starts)
+    _, (logits, values, att) = model.apply(params, batch.carry0, batch.obs, batch.starts)
     dist = distrax.Categorical(logits=logits)
     log_probs = dist.log_prob(batch.actions)
     entropy = dist.entropy().mean()
@@ -188,7 +190,13 @@ def ppo_loss(model: Any, config: TrainConfig, params: Any,
     v_loss = 0.5 * jnp.maximum((values - batch.targets) ** 2,
                                (v_clip - batch.targets) ** 2).mean()
     loss = pg_loss + config.vf_coef * v_loss - config.ent_coef * entropy
-    aux = {"policy_loss": pg_loss, "value_loss": v_loss, "entropy": entropy,
+    aux = {}
+    if batch.maps is not None:  # the bonus's divergence, descended through the agent's attention
+        div = bonus.divergence_to_others(mean_attention(att), batch.maps, batch.agent,
+                                         config.divergence, config.clip_threshold).mean()
+        loss = loss + config.bonus_grad_coef * div
+        aux["attention_loss"] = div
+    aux |= {"policy_loss": pg_loss, "value_loss": v_loss, "entropy": entropy,
            "approx_kl": ((ratio - 1) - jnp.log(ratio)).mean(),
            "clip_frac": (jnp.abs(ratio - 1) > config.clip_eps).mean(), "loss": loss}
     return loss, aux
@@ -210,7 +218,9 @@ def select_envs(batch: Batch, idx: jax.Array) -> Batch:
                  obs=jax.tree.map(pick, batch.obs), starts=batch.starts[:, idx],
                  actions=pick(batch.actions), log_probs=pick(batch.log_probs),
                  values=pick(batch.values), advantages=pick(batch.advantages),
-                 targets=pick(batch.targets))
+                 targets=pick(batch.targets),
+                 maps=None if batch.maps is None else jnp.take(batch.maps, idx, axis=1),
+                 agent=batch.agent)
 
 
 def run_epochs(model: Any, tx: optax.GradientTransformation, config: TrainConfig, params: Any,
@@ -258,7 +268,9 @@ def ppo_update(env: Any, agents: Agents, tx: optax.GradientTransformation, confi
                                state.starts[None])
     adv, targets = advantages(config, traj, train.rewards, last_values)
     data = Batch(carry0=start.carry, obs=traj.obs, starts=traj.starts, actions=traj.actions,
-                 log_probs=traj.log_probs, values=traj.values, advantages=adv, targets=targets)
+                 log_probs=traj.log_probs, values=traj.values, advantages=adv, targets=targets,
+                 maps=traj.maps.transpose(1, 2, 0, 3, 4) if config.bonus_grad_coef > 0 else None,
+                 agent=jnp.arange(agents.num_agents))
     key, k_epochs = jax.random.split(state.key)
     params, opt_state, aux = run_epochs(agents.model, tx, config, state.params, state.opt_state,
                                         data, k_epochs, axis)

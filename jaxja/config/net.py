@@ -36,6 +36,9 @@ class NetConfig:
                                   "size - 1)", POSITION_SCALES)
     front_cell: bool = setting(False, "add the cell in front of the agent, in the image's "
                                "encoding, to the scalar inputs")
+    shared_keys: bool = setting(False, "keys and values from the grid alone (no channel of "
+                                "the agent's own), the agent's scalar inputs joining its "
+                                "query: every agent attends over the same keys")
 
     @property
     def attention_dim(self) -> int:
@@ -70,8 +73,11 @@ class NetConfig:
         if self.position_scale not in POSITION_SCALES:
             raise ValueError(f"NetConfig.position_scale must be one of {POSITION_SCALES}, "
                              f"got {self.position_scale!r}")
-        for name in ("own_cell_channel", "relative_coords", "front_cell"):
+        for name in ("own_cell_channel", "relative_coords", "front_cell", "shared_keys"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"NetConfig.{name} must be True or False, "
                                  f"got {getattr(self, name)!r}")
+        if self.shared_keys and (self.own_cell_channel or self.relative_coords):
+            raise ValueError("NetConfig.shared_keys keeps the agent's own channels out of the "
+                             "keys: set own_cell_channel and relative_coords to False with it")
         return self

@@ -43,6 +43,11 @@ class TrainConfig:
     # joint-attention bonus
     beta_max: float = setting(1e-2, "weight of the joint-attention bonus after warm-up")
     beta_warmup_steps: int = setting(200_000, "env steps of the linear warm-up of beta from 0")
+    bonus_grad_coef: float = setting(0.0, "weight of the bonus's divergence as a loss through "
+                                     "each agent's own attention (not in the paper, whose bonus "
+                                     "is a reward only): agent k descends coef * sum_j D(A^k || "
+                                     "A^j) against the others' maps as they were in the rollout;"
+                                     " 0: off")
     divergence: str = setting("jsd", "divergence between attention maps", DIVERGENCES)
     aggregation: str = setting("shared", "bonus over agent pairs: shared sum (the paper) or "
                                "per agent (the released code)", AGGREGATIONS)
@@ -97,7 +102,8 @@ class TrainConfig:
         for name in ("gamma", "gae_lambda"):
             if not 0 <= getattr(self, name) <= 1:
                 raise ValueError(f"{name}={getattr(self, name)!r}: must be in [0, 1]")
-        for name in ("vf_coef", "ent_coef", "beta_max", "beta_warmup_steps", "clip_threshold"):
+        for name in ("vf_coef", "ent_coef", "beta_max", "beta_warmup_steps", "clip_threshold",
+                     "bonus_grad_coef"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}: must be >= 0")
         self.maddpg.validate()
@@ -114,6 +120,9 @@ class TrainConfig:
         self.net.validate()
         env = self.make_env()  # unknown names and bad overrides fail here, before compiling
         self._validate_experts(env.num_agents)
+        if self.bonus_grad_coef > 0 and self.method != "ja":
+            raise ValueError(f"bonus_grad_coef={self.bonus_grad_coef!r} is a term of the "
+                             "joint-attention bonus: it needs method 'ja'")
         if self.method == "ja" and env.num_agents < 2:
             raise ValueError("method 'ja' needs at least 2 agents to compare attention")
         return self

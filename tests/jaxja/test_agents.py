@@ -302,3 +302,40 @@ def test_keys_and_values_are_dense_layers_over_features_and_basis() -> None:
     keys, values = _keys_values(feats, basis, (kernels[0], biases[0]), (kernels[1], biases[1]))
     for got, kernel, bias in zip((keys, values), kernels, biases, strict=True):
         np.testing.assert_allclose(got, concat @ kernel + bias, atol=1e-5, rtol=1e-5)
+
+
+def test_shared_keys_attend_alike_wherever_the_agent_is() -> None:
+    # Two agents at different cells, same parameters and state: with shared keys their maps
+    # differ only through the query's scalar inputs; with the own-cell channel they differ
+    # through the keys even when the query ignores the scalars.
+    obs = make_obs(0)
+    moved = dict(obs, position=(obs["position"] + 1) % SIZE, direction=(obs["direction"] + 1) % 4)
+    no_starts = jnp.zeros((T, B), bool)
+    for shared, own in ((True, False), (False, True)):
+        cfg = dataclasses.replace(CFG, shared_keys=shared, own_cell_channel=own)
+        net = AttentionActorCritic(cfg)
+        carry = net.initial_carry(cfg, 1)
+        params = jax.eval_shape(net.init, jax.random.key(0), carry, make_obs(0, 1, 1),
+                                jnp.zeros((1, 1), bool))
+        rng = np.random.default_rng(1)
+        params = jax.tree.map(lambda x: jnp.asarray(0.3 * rng.normal(size=x.shape), jnp.float32),
+                              params)
+        kernel = params["params"]["actor"]["core"]["query"]["kernel"]
+        blind = kernel.at[2 * cfg.lstm_size:].set(0.0)  # the query ignores the scalars
+        params["params"]["actor"]["core"]["query"]["kernel"] = blind
+        apply = jax.jit(net.apply)
+        state = random_carry(1)
+        _, (_, _, a) = apply(params, state, obs, no_starts)
+        _, (_, _, b) = apply(params, state, moved, no_starts)
+        # step 0: same state, so only the keys can tell the two agents apart
+        assert (max_diff(a[0], b[0]) < 1e-6) == shared
+        if shared:  # the scalars reach the query when the kernel reads them
+            params["params"]["actor"]["core"]["query"]["kernel"] = kernel
+            _, (_, _, a) = apply(params, state, obs, no_starts)
+            _, (_, _, b) = apply(params, state, moved, no_starts)
+            assert max_diff(a[0], b[0]) > 1e-4
+
+
+def test_shared_keys_refuse_the_agents_own_channels() -> None:
+    with pytest.raises(ValueError, match="shared_keys.*own_cell_channel"):
+        dataclasses.replace(CFG, shared_keys=True, relative_coords=True).validate()

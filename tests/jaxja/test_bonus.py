@@ -177,3 +177,26 @@ def test_beta_schedule() -> None:
     # traced, under jit and vmap
     steps = jnp.asarray([0, 100_000, 400_000])
     np.testing.assert_allclose(jax.jit(jax.vmap(beta_schedule))(steps), [0, 5e-3, 1e-2], rtol=1e-6)
+
+
+@pytest.mark.parametrize("kind", ["jsd", "kl", "clipped_jsd"])
+def test_divergence_to_others_is_the_agents_share_of_the_per_agent_bonus(kind: str) -> None:
+    from jaxja.agents.bonus import divergence_to_others
+
+    maps = random_maps(7, (4, 3, 5, 5))  # [batch, A, H, W]
+    per_agent = np.asarray(ja_bonus(maps, kind, "per_agent"))  # [batch, A]
+    for k in range(3):
+        got = divergence_to_others(maps[:, k], maps, k, kind)
+        np.testing.assert_allclose(got, -per_agent[:, k], rtol=1e-5, atol=1e-6)
+    # the NumPy reference for JSD
+    ref = [sum(jsd_np(m[1], m[j]) for j in (0, 2)) for m in maps]
+    np.testing.assert_allclose(divergence_to_others(maps[:, 1], maps, 1), ref, rtol=1e-4)
+
+
+def test_divergence_to_others_holds_the_others_fixed() -> None:
+    from jaxja.agents.bonus import divergence_to_others
+
+    maps = jnp.asarray(random_maps(8, (3, 4, 4)))
+    grad = jax.grad(lambda m: divergence_to_others(m[0], m, 0))(maps)
+    assert float(jnp.abs(grad[0]).sum()) > 0
+    np.testing.assert_array_equal(grad[1:], 0.0)

@@ -74,3 +74,25 @@ def test_collect_trajectory_shapes_and_step_count():
     chex.assert_shape([traj.starts, traj.done], (5, N))
     assert int(after.env_steps) == 5 * N
     np.testing.assert_allclose(np.asarray(traj.maps).sum((-2, -1)), 1.0, rtol=1e-5)
+
+
+def test_the_bonus_gradient_makes_attention_joint():
+    # The bonus as a reward barely moves the maps within a few updates; descended through each
+    # agent's attention (bonus_grad_coef) it pulls them together. Same seed, same env draws.
+    import jaxja
+
+    def final_divergence(coef: float) -> float:
+        cfg = preset("tiny", env="Meetup", method="ja", total_steps=1024, eval_every=512,
+                     bonus_grad_coef=coef)
+        _, metrics = jax.jit(jaxja.make_train(cfg))(jax.random.PRNGKey(0))
+        return float(metrics["divergence"][-1])
+
+    off, on = final_divergence(0.0), final_divergence(1.0)
+    assert on < 0.5 * off, (on, off)
+
+
+def test_the_bonus_gradient_is_a_term_of_ja_only():
+    import pytest
+
+    with pytest.raises(ValueError, match="bonus_grad_coef.*method 'ja'"):
+        preset("tiny", env="Meetup", method="attention", bonus_grad_coef=0.1).validate()
