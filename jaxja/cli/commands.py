@@ -18,7 +18,16 @@ import pathlib
 import sys
 from typing import Any
 
-from jaxja.config import METHODS, PRESETS, TrainConfig, describe, preset, preset_settings
+from jaxja import __version__
+from jaxja.config import (
+    METHODS,
+    PRESET_ENVS,
+    PRESETS,
+    TrainConfig,
+    describe,
+    preset,
+    preset_settings,
+)
 from jaxja.config.flags import add_flags, given
 from jaxja.config.maddpg import PREFIX as MADDPG_PREFIX
 from jaxja.config.maddpg import MaddpgConfig
@@ -49,10 +58,21 @@ trained one after another. Values are comma-separated (';' for a tuple such as f
 _NOT_FLAGS = ("env", "method", "env_overrides", "net", "maddpg")
 
 
+def _task_budgets() -> str:
+    """'Meetup 1,000,000 steps (evaluated every 81,920), ...' from the small preset's tasks."""
+    tasks = {k: v for k, v in PRESET_ENVS["small"].items() if "-" not in k}
+    return ", ".join(f"{env} {v['total_steps']:,} steps (evaluated every {v['eval_every']:,})"
+                     for env, v in tasks.items())
+
+
 def _preset_values(net: bool) -> dict[str, dict[str, Any]]:
-    """preset -> field -> value, for the help texts."""
+    """preset -> field -> value, for the help texts (a field a preset sets per task is
+    named so, not given one value)."""
     if not net:
-        return {name: {k: v for k, v in p.items() if k not in ("net", "maddpg")}
+        per_task = {name: {k for v in PRESET_ENVS.get(name, {}).values() for k in v}
+                    for name in PRESETS}
+        return {name: {k: "per task" if k in per_task[name] else v for k, v in p.items()
+                       if k not in ("net", "maddpg")}
                 for name, p in PRESETS.items()}
     return {name: dataclasses.asdict(p["net"]) for name, p in PRESETS.items() if "net" in p}
 
@@ -60,6 +80,7 @@ def _preset_values(net: bool) -> dict[str, dict[str, Any]]:
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="jaxja", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--version", action="version", version=f"jaxja {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
     t = sub.add_parser("train", help="train agents; writes config.json, metrics.csv, "
@@ -127,9 +148,9 @@ def _add_run_flags(p: argparse.ArgumentParser, what: str) -> None:
     p.add_argument("--env", default="Meetup", help="any registered env name")
     p.add_argument("--method", default="ja", help=f"one of {', '.join(METHODS)}")
     p.add_argument("--preset", default="small", help=f"one of {', '.join(PRESETS)} "
-                   "(default small: a 6x6 grid and a small network, minutes on 2 cores; for "
-                   "Meetup an 8x8 grid and the settings of docs/meetup-learning.md; "
-                   "paper: the paper's sizes)")
+                   "(default small: a small network, and for each task the 8x8 grid, inputs "
+                   f"and budget of docs/learning.md: {_task_budgets()}; paper: the paper's "
+                   "sizes; tiny: seconds, for tests)")
     p.add_argument("--seeds", type=int, default=1, help="seeds run as one vmapped program")
     p.add_argument("--seed", type=int, default=0, help="first seed")
     p.add_argument("--devices", type=int, default=None, help="local devices the seed axis is "
@@ -142,9 +163,31 @@ def _add_run_flags(p: argparse.ArgumentParser, what: str) -> None:
     p.add_argument("--env-arg", action="append", default=[], metavar="KEY=VALUE",
                    help="env setting override, e.g. --env-arg size=8 (repeatable)")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--memory-limit", type=parse_bytes, default=None, metavar="SIZE",
+                   help="memory the run's programs may use, e.g. 8GB (default: what the "
+                   "machine, a cgroup or ulimit -v leave free); a run that needs more is "
+                   "refused before it runs" + (", a sweep split into programs that fit"
+                                               if what == "sweep" else ""))
     add_flags(p, TrainConfig, skip=_NOT_FLAGS, preset_values=_preset_values(net=False))
     add_flags(p, NetConfig, preset_values=_preset_values(net=True))
     add_flags(p, MaddpgConfig, prefix=MADDPG_PREFIX)
+
+
+def parse_bytes(text: str) -> int:
+    """'8GB', '512MB', '2.5G', '1000000' -> bytes (decimal units; GiB and MiB are binary)."""
+    units = {"": 1, "k": 1e3, "kb": 1e3, "m": 1e6, "mb": 1e6, "g": 1e9, "gb": 1e9, "t": 1e12,
+             "tb": 1e12, "kib": 2**10, "mib": 2**20, "gib": 2**30, "tib": 2**40}
+    t = text.strip().lower()
+    number = t.rstrip("kmgtib")
+    unit = t[len(number):]
+    try:
+        value = float(number) * units[unit]
+    except (ValueError, KeyError):
+        raise argparse.ArgumentTypeError(f"expected a size such as 8GB, 512MB or 2GiB, got "
+                                         f"{text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"a memory limit must be positive, got {text!r}")
+    return int(value)
 
 
 def _add_process_flags(p: argparse.ArgumentParser) -> None:
@@ -248,7 +291,8 @@ def _train(args: argparse.Namespace) -> None:
     run = Run(config, args.out,
               num_seeds=args.seeds, seed=args.seed, resume=args.resume,
               overwrite=args.overwrite, progress=not args.no_progress,
-              tensorboard=args.tensorboard, devices=args.devices)
+              tensorboard=args.tensorboard, devices=args.devices,
+              memory_limit=args.memory_limit)
     state = run.train(handle_signals=True)
     if not run.writer:
         return
@@ -279,7 +323,8 @@ def _sweep(args: argparse.Namespace) -> None:
             print(describe(base), flush=True)
     sweep = Sweep(base, grid, args.out, num_seeds=args.seeds, seed=args.seed,
                   resume=args.resume, overwrite=args.overwrite,
-                  progress=not args.no_progress, devices=args.devices)
+                  progress=not args.no_progress, devices=args.devices,
+                  memory_limit=args.memory_limit)
     if run_writes():
         print(f"{len(sweep.programs)} program(s) for {sum(len(p.settings) for p in sweep.programs)}"
               f" setting(s) x {sweep.num_seeds} seed(s)", flush=True)

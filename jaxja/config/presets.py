@@ -18,7 +18,8 @@ PRESETS: dict[str, dict[str, Any]] = {
     "paper": dict(net=NetConfig(), lr=1e-4, num_envs=32, rollout_len=128, num_epochs=4,
                   num_minibatches=4, beta_max=1e-2, beta_warmup_steps=200_000,
                   eval_every=100_000, ent_coef=0.01),
-    # A few minutes on 2 CPU cores: a 6x6 Meetup, a small network, a faster optimiser.
+    # A small network and a faster optimiser; the tasks' own grids, inputs and budgets are in
+    # PRESET_ENVS (the 6x6 grid and 100,000 steps below are for envs without settings there).
     "small": dict(env_overrides=(("size", 6),), net=SMALL_NET, lr=1e-3, num_envs=32,
                   rollout_len=32, num_epochs=4, num_minibatches=2, total_steps=100_000,
                   eval_every=10_240, beta_max=1e-2, beta_warmup_steps=20_000, ent_coef=0.01),
@@ -99,11 +100,22 @@ def describe(config: TrainConfig) -> str:
         for f in dataclasses.fields(env) if f.name != "debug")
     net = config.net
     inputs = [net.image_encoding] + [n for n in ("own_cell_channel", "relative_coords",
-                                                 "front_cell")
+                                                 "front_cell", "shared_keys")
                                      if getattr(net, n)] + [f"position/{net.position_scale}"]
     return (f"training {config.env} ({settings}; * = override) with {config.method}, "
-            f"{config.total_steps:,} steps, {config.num_envs} envs x {config.rollout_len}, "
+            f"{_steps(config)}, {config.num_envs} envs x {config.rollout_len}, "
             f"lr {config.maddpg.lr if config.method == 'maddpg' else config.lr:g}, "
             f"net conv {net.conv_filters} heads {net.num_heads}x"
             f"{net.head_dim} lstm {net.lstm_size} fc {list(net.fc_sizes)}, inputs "
             f"{'+'.join(inputs)}")
+
+
+def _steps(config: TrainConfig) -> str:
+    """The env steps a run trains, saying so where whole chunks round them up."""
+    chunk, total = config.steps_per_chunk, config.num_chunks * config.steps_per_chunk
+    text = f"{config.total_steps:,} steps"
+    if total != config.total_steps:
+        text += f" (rounded up to {total:,}: {config.num_chunks} chunk(s) of {chunk:,})"
+    elif chunk != config.eval_every:
+        text += f" (evaluated every {chunk:,}: whole updates of {config.steps_per_update:,})"
+    return text

@@ -32,6 +32,7 @@ class Checkpoints:
 
     def __init__(self, run_dir: pathlib.Path, keep: int = 2):
         self.dir = (run_dir / "checkpoints").resolve()
+        self.keep = keep
         self.damaged_dir = (run_dir / "checkpoints-damaged").resolve()
         # With several processes only process 0 saves and reads (jaxja.run.distributed): orbax
         # must not wait for the others at its barriers.

@@ -159,6 +159,11 @@ def check_devices(devices: Any, path: pathlib.Path) -> int | None:
     return devices
 
 
+def tree_bytes(path: pathlib.Path) -> int:
+    """The size of the files under `path` (a checkpoint)."""
+    return sum(f.stat().st_size for f in path.rglob("*") if f.is_file())
+
+
 def default_rows(seed: int, num_seeds: int) -> list[dict[str, Any]]:
     """A run's rows (the lanes of its vmapped program): one per seed, no settings of its own."""
     return [{"seed": seed + s} for s in range(num_seeds)]

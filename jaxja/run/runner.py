@@ -13,6 +13,7 @@ import functools
 import json
 import math
 import pathlib
+import shutil
 import signal
 import time
 import warnings
@@ -27,7 +28,7 @@ from jaxja.algos.evaluation import random_policy_return
 from jaxja.algos.hparams import check_row_settings, hparams
 from jaxja.algos.hparams import stack as stack_hparams
 from jaxja.config import TrainConfig
-from jaxja.run import distributed, rundir
+from jaxja.run import distributed, memory, rundir
 from jaxja.run.checkpoints import Checkpoints
 from jaxja.run.devices import seed_devices, seed_sharding
 from jaxja.run.experts import load_experts
@@ -66,8 +67,12 @@ class Run:
     def __init__(self, config: TrainConfig | None, out: str | pathlib.Path, num_seeds: int = 1,
                  seed: int = 0, resume: bool = False, overwrite: bool = False,
                  progress: bool = True, tensorboard: bool = False,
-                 devices: int | None = None, rows: list[dict[str, Any]] | None = None):
+                 devices: int | None = None, rows: list[dict[str, Any]] | None = None,
+                 memory_limit: int | None = None):
         self.out = pathlib.Path(out)
+        self.memory_limit = memory_limit  # bytes the programs may use (None: what is free)
+        self.fresh, self.created_dir = not resume, not self.out.exists()
+        self._disk_measured = False
         self.writer = distributed.is_writer()
         num_seeds = len(rows) if rows else num_seeds
         if num_seeds < 1:
@@ -140,7 +145,9 @@ class Run:
                 lambda x: np.zeros(x.shape, x.dtype), like)
             state = distributed.to_global(distributed.from_writer(host), self.sharding)
         else:
-            state, done = self._init(keys), 0
+            init = self._init.lower(keys).compile()
+            self._check_memory(init, like, "the run's initial state", host_copy=False)
+            state, done = init(keys), 0
         if truncate and self.writer:
             rundir.keep_rows_before(self.out / "metrics.csv", done)
         return state, done
@@ -153,7 +160,11 @@ class Run:
         `on_chunk(env_steps)` is called after each chunk is saved (a study's progress)."""
         try:
             with StopOnSignal() if handle_signals else NoSignals() as stop:
-                state = self._train(stop, stop_after, on_chunk or (lambda steps: None))
+                try:
+                    state = self._train(stop, stop_after, on_chunk or (lambda steps: None))
+                except memory.DoesNotFit:
+                    self._discard_if_fresh()
+                    raise
                 if self.writer:
                     self.plot()
             if stop.signum is not None:  # during the last chunk's writes or the plot
@@ -214,6 +225,9 @@ class Run:
                 self.num_seeds, round(steps_per_s, 1))})
         with rundir.writing(self.checkpoints.dir / str(chunk + 1), chunk, self.out):
             self.checkpoints.save(chunk + 1, state)
+        if not self._disk_measured:  # the real size, once per invocation
+            self._disk_measured = True
+            self._warn_if_disk_short(0)
 
     def _compile(self, stop: Any, state: Any, done: int, bar: Any) -> Any:
         t0 = time.perf_counter()
@@ -221,6 +235,9 @@ class Run:
         if step is None:
             raise self._interrupted(stop, done, busy=True)
         self.compile_seconds = time.perf_counter() - t0
+        self._check_memory(step, state, "the run")
+        if self.writer:
+            self._warn_if_disk_short(memory.state_bytes(state))
         if distributed.is_writer():
             bar.write(f"compiled one chunk ({self.config.updates_per_chunk} updates + "
                       f"evaluation) for {self.num_seeds} seed(s) in {self.compile_seconds:.1f} s"
@@ -229,6 +246,49 @@ class Run:
                       + (f", each seed's envs over {self.config.env_devices} devices"
                          if self.config.env_devices > 1 else ""))
         return step
+
+    def memory_need(self, program: Any, state: Any, host_copy: bool = True) -> memory.Need:
+        """What compiled `program` needs when run on `state` (jaxja.run.memory)."""
+        return memory.program_need(program, state, self.config.num_envs, self.num_seeds,
+                                   len(self.sharding.addressable_devices), host_copy)
+
+    def _check_memory(self, program: Any, state: Any, what: str, host_copy: bool = True) -> None:
+        """Refuse (memory.DoesNotFit, one line) a program that would not fit, before it runs."""
+        multiple = self.config.num_minibatches * self.config.env_devices
+        memory.check(self.memory_need(program, state, host_copy), self.config.rollout_len,
+                     multiple, self.memory_limit, what)
+
+    def _warn_if_disk_short(self, checkpoint_bytes: int) -> None:
+        """One line, before a run of hours, when the disk cannot hold what it will keep: its
+        checkpoints (as measured after the first one, else the state's size), one more while
+        a save replaces the oldest, and its logs."""
+        found = self.checkpoints.latest()
+        if found is not None:
+            checkpoint_bytes = rundir.tree_bytes(self.checkpoints.dir / str(found))
+        chunks = self.config.num_chunks
+        needed = (self.checkpoints.keep + 1) * checkpoint_bytes + chunks * self.num_seeds * 4096
+        free = shutil.disk_usage(self.out).free
+        if free < needed:
+            warnings.warn(f"{self.out}: the disk has {memory.gb(free)} free and this run keeps "
+                          f"about {memory.gb(needed)} ({self.checkpoints.keep} checkpoints of "
+                          f"{memory.gb(checkpoint_bytes)}, one more while saving, and its logs):"
+                          " free some space, or it stops when the disk is full (its last "
+                          "checkpoint kept)", UserWarning, stacklevel=2)
+
+    def _discard_if_fresh(self) -> None:
+        """A new run refused before its first chunk leaves nothing behind: the same command,
+        corrected, starts it without --overwrite."""
+        if not self.fresh or not self.writer or (self.checkpoints and self.checkpoints.latest()):
+            return
+        self.release()
+        if self.created_dir:
+            shutil.rmtree(self.out, ignore_errors=True)
+        else:
+            for p in self.out.iterdir():
+                if p.is_dir():
+                    shutil.rmtree(p, ignore_errors=True)
+                else:
+                    p.unlink(missing_ok=True)
 
     def _interrupted(self, stop: Any, chunks_done: int, busy: bool) -> RunInterrupted:
         name = signal.Signals(stop.signum).name

@@ -33,7 +33,7 @@ from jaxja.config.flags import parser_for
 from jaxja.config.maddpg import PREFIX as MADDPG_PREFIX
 from jaxja.config.maddpg import MaddpgConfig
 from jaxja.config.net import NetConfig
-from jaxja.run import distributed, rundir
+from jaxja.run import distributed, memory, rundir
 from jaxja.run.plots import read_metrics
 
 Setting = dict[str, Any]
@@ -133,9 +133,9 @@ class Sweep:
     def __init__(self, base: TrainConfig | None, grid: dict[str, list[Any]] | None,
                  out: str | pathlib.Path, num_seeds: int = 1, seed: int = 0,
                  resume: bool = False, overwrite: bool = False, progress: bool = True,
-                 devices: int | None = None):
+                 devices: int | None = None, memory_limit: int | None = None):
         self.out = pathlib.Path(out)
-        self.progress, self.devices = progress, devices
+        self.progress, self.devices, self.memory_limit = progress, devices, memory_limit
         if not resume:
             base = base.validate()
             self.programs = programs(base, grid)  # every error before anything is written
@@ -146,6 +146,7 @@ class Sweep:
             self.devices = rundir.check_devices(spec.get("devices"), self.out / "sweep.json")
         self.base = TrainConfig.from_dict(spec["config"]).validate()
         self.grid, self.num_seeds, self.seed = spec["grid"], spec["num_seeds"], spec["seed"]
+        self.splits = {int(k): int(v) for k, v in spec.get("splits", {}).items()}
         self.programs = programs(self.base, self.grid)
 
     def _prepare(self, base: TrainConfig | None, grid: dict[str, list[Any]] | None,
@@ -167,33 +168,70 @@ class Sweep:
         rundir.replace_text(path, text)
         return text
 
-    def program_dir(self, index: int) -> pathlib.Path:
-        return self.out / "programs" / f"p{index}"
+    def program_dir(self, index: int, part: int | None = None) -> pathlib.Path:
+        """programs/pI, or programs/pI-J for part J of a program split to fit in memory."""
+        return self.out / "programs" / (f"p{index}" if part is None else f"p{index}-{part}")
+
+    def parts(self, index: int) -> list[tuple[pathlib.Path, list[Setting]]]:
+        """The run directories of program `index` and their rows: one, or its parts."""
+        rows = program_rows(self.programs[index], self.seed, self.num_seeds)
+        per = self.splits.get(index)
+        if per is None:
+            return [(self.program_dir(index), rows)]
+        return [(self.program_dir(index, j), rows[j * per:(j + 1) * per])
+                for j in range(memory.parts(len(rows), per))]
 
     def train(self) -> None:
-        """Train every program not finished yet, then write the tables and plots."""
-        from jaxja.run.runner import Run
-
-        for i, program in enumerate(self.programs):
-            path = self.program_dir(i)
-            started = (path / "config.json").exists()
-            run = Run(None if started else program.config, path, resume=started,
-                      rows=None if started else program_rows(program, self.seed,
-                                                             self.num_seeds),
-                      progress=self.progress, devices=self.devices)
-            run.train(handle_signals=True)
+        """Train every program not finished yet, then write the tables and plots. A program
+        that would not fit in memory is split into as few programs as fit (said, and kept in
+        sweep.json, so that a resume trains the same parts)."""
+        for i in range(len(self.programs)):
+            while True:
+                try:
+                    for path, rows in self.parts(i):
+                        self._train_part(self.programs[i], path, rows)
+                    break
+                except memory.DoesNotFit as err:
+                    self._split(i, err)
             if distributed.is_writer():
                 self.write_tables()
+
+    def _train_part(self, program: Program, path: pathlib.Path, rows: list[Setting]) -> None:
+        from jaxja.run.runner import Run
+
+        started = (path / "config.json").exists()
+        run = Run(None if started else program.config, path, resume=started,
+                  rows=None if started else rows, progress=self.progress,
+                  devices=self.devices, memory_limit=self.memory_limit)
+        run.train(handle_signals=True)
+
+    def _split(self, index: int, err: memory.DoesNotFit) -> None:
+        """Record fewer lanes per part for program `index`, or re-raise when one lane is
+        already too many."""
+        lanes = err.need.lanes
+        per = min(memory.split_lanes(err.need, err.free, lanes, self.devices or 1), lanes - 1)
+        if lanes <= 1:
+            raise err
+        self.splits[index] = per
+        if distributed.is_writer():
+            spec = json.loads((self.out / "sweep.json").read_text())
+            spec["splits"] = {str(k): v for k, v in sorted(self.splits.items())}
+            rundir.replace_text(self.out / "sweep.json", json.dumps(spec, indent=1))
+        total = len(program_rows(self.programs[index], self.seed, self.num_seeds))
+        print(f"program p{index}: its {lanes} lanes need {memory.gb(err.need.total)} of memory "
+              f"and {memory.gb(memory.budget(err.free, err.need.held))} can be used: split into "
+              f"{memory.parts(total, per)} programs of at most {per} lane(s)", flush=True)
 
     # ----- tables and plots ----------------------------------------------------------------
     def rows(self) -> list[dict[str, Any]]:
         """Every finished program's metrics rows, with all swept settings as columns."""
         out = []
         for i, program in enumerate(self.programs):
-            path = self.program_dir(i) / "metrics.csv"
-            if path.exists():
-                out += [{**r, **{k: int(r[k]) for k in _INTEGERS}, **program.fixed}
-                        for r in read_metrics(path)]
+            for run_dir, _ in self.parts(i):
+                path = run_dir / "metrics.csv"
+                if path.exists():
+                    out += [{**r, **{k: int(r[k]) for k in _INTEGERS}, **program.fixed}
+                            for r in read_metrics(path)]
         return out
 
     def write_tables(self) -> None:

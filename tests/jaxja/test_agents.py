@@ -318,8 +318,8 @@ def test_shared_keys_attend_alike_wherever_the_agent_is() -> None:
         params = jax.eval_shape(net.init, jax.random.key(0), carry, make_obs(0, 1, 1),
                                 jnp.zeros((1, 1), bool))
         rng = np.random.default_rng(1)
-        params = jax.tree.map(lambda x: jnp.asarray(0.3 * rng.normal(size=x.shape), jnp.float32),
-                              params)
+        params = jax.tree.map(
+            lambda x, rng=rng: jnp.asarray(0.3 * rng.normal(size=x.shape), jnp.float32), params)
         kernel = params["params"]["actor"]["core"]["query"]["kernel"]
         blind = kernel.at[2 * cfg.lstm_size:].set(0.0)  # the query ignores the scalars
         params["params"]["actor"]["core"]["query"]["kernel"] = blind
