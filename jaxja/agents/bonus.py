@@ -143,6 +143,15 @@ def mean_pairwise_divergence(
     return d.sum(axis=(-2, -1)) / pairs
 
 
+def map_entropy(maps: jax.Array, eps: float = EPS) -> jax.Array:
+    """The entropy of each map over its last two axes, in nats: [..., H, W] -> [...].
+
+    ln(H * W) for a uniform map, 0 for one cell. Beside the divergence it tells maps that
+    differ because they are sharp (a peaked map on another cell) from maps that are spread.
+    """
+    return -_sum_map(maps * jnp.log(maps + eps))
+
+
 def shared_top_cell(maps: jax.Array) -> jax.Array:
     """1.0 where every agent's map peaks on the same cell, else 0.0: [..., A, H, W] -> [...].
 

@@ -53,7 +53,7 @@ def greedy_policy(agents: Any, params: Any, divergence: str = "jsd",
             per_env = maps.swapaxes(0, 1)  # [N, A, H, W]
             out = (bonus.ja_bonus(per_env, divergence, aggregation, clip_threshold)[:, 0],
                    bonus.mean_pairwise_divergence(per_env, divergence, clip_threshold),
-                   bonus.shared_top_cell(per_env))
+                   bonus.shared_top_cell(per_env), bonus.map_entropy(per_env).mean(-1))
         return carry, actions.T, out
 
     return policy
@@ -63,6 +63,10 @@ def running_sum(x: jax.Array) -> jax.Array:
     """x [T, ...] summed over T one step after another: float sums in a fixed order, so that
     evaluation metrics do not depend on how XLA would tile a reduction."""
     return jax.lax.scan(lambda acc, xt: (acc + xt, None), jnp.zeros_like(x[0]), x)[0]
+
+
+# what `greedy_policy` records of the attention maps, per step, in this order
+_ATTENTION_MEASURES = ("ja_bonus", "divergence", "shared_top_cell", "attention_entropy")
 
 
 def make_evaluate(env: Any, agents: Any, num_episodes: int, divergence: str = "jsd",
@@ -114,11 +118,12 @@ def make_evaluate(env: Any, agents: Any, num_episodes: int, divergence: str = "j
         if ret.shape[-1] > 1:  # who earns it (novices beside experts, for one)
             out.update({f"return_agent{i}": ret[:, i].mean() for i in range(ret.shape[-1])})
         if agents.has_attention:
-            per_step = jnp.stack([(x * alive).sum(1) for x in traj.out], -1)  # [T, 3]
+            per_step = jnp.stack([(x * alive).sum(1) for x in traj.out], -1)  # [T, 4]
             total = running_sum(per_step) / steps
-            out["ja_bonus"], out["divergence"], out["shared_top_cell"] = total
+            for name, value in zip(_ATTENTION_MEASURES, total, strict=True):
+                out[name] = value
         else:
-            out["ja_bonus"] = out["divergence"] = out["shared_top_cell"] = jnp.float32(jnp.nan)
+            out.update({name: jnp.float32(jnp.nan) for name in _ATTENTION_MEASURES})
         for name, e in traj.info["events"].items():
             out[name] = (e * alive).sum(0).mean()
         return out

@@ -345,7 +345,7 @@ def make_maddpg(config: TrainConfig) -> Learner:
         state, metrics = run_chunk(update, evaluate, policy_params, config.updates_per_chunk,
                                    state, nan_mean=_LOSSES)
         nan = jnp.float32(jnp.nan)
-        metrics.update(ja_bonus=nan, divergence=nan, shared_top_cell=nan,
+        metrics.update(ja_bonus=nan, divergence=nan, shared_top_cell=nan, attention_entropy=nan,
                        grad_steps=state.grad_steps, buffer_size=state.buffer.size)
         return state, metrics
 

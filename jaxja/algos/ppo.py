@@ -68,6 +68,7 @@ class TrainRewards(NamedTuple):
     ja_bonus: jax.Array  # mean r_JA (NaN without attention)
     divergence: jax.Array  # mean pairwise divergence (NaN without attention)
     shared_top_cell: jax.Array  # fraction of steps whose maps all peak on one cell (or NaN)
+    attention_entropy: jax.Array  # mean entropy of a map, in nats (or NaN)
     beta: jax.Array
 
 
@@ -150,14 +151,15 @@ def add_bonus(config: TrainConfig, traj: Rollout, env_steps: jax.Array) -> Train
     are logged for 'attention' too."""
     if traj.maps is None:
         nan = jnp.float32(jnp.nan)
-        return TrainRewards(traj.rewards, nan, nan, nan, jnp.float32(0.0))
+        return TrainRewards(traj.rewards, nan, nan, nan, nan, jnp.float32(0.0))
     per_step = traj.maps.transpose(1, 2, 0, 3, 4)  # [T, N, A, H, W]
     r_ja = bonus.ja_bonus(per_step, config.divergence, config.aggregation,
                           config.clip_threshold).transpose(2, 0, 1)  # [A, T, N]
     div = bonus.mean_pairwise_divergence(per_step, config.divergence, config.clip_threshold)
     beta = bonus.beta_schedule(env_steps, bonus_beta_max(config), config.beta_warmup_steps)
     return TrainRewards(traj.rewards + beta * r_ja, r_ja.mean(), div.mean(),
-                        bonus.shared_top_cell(per_step).mean(), beta)
+                        bonus.shared_top_cell(per_step).mean(),
+                        bonus.map_entropy(per_step).mean(), beta)
 
 
 # ----- 3. advantages -----------------------------------------------------------------------------
@@ -282,6 +284,7 @@ def ppo_update(env: Any, agents: Agents, tx: optax.GradientTransformation, confi
     metrics.update(train_return_sum=traj.episode_return.sum(),
                    train_episodes=traj.episodes.sum(), ja_bonus=train.ja_bonus,
                    divergence=train.divergence, shared_top_cell=train.shared_top_cell,
+                   attention_entropy=train.attention_entropy,
                    beta=train.beta,
                    env_reward=traj.rewards.sum(0).mean(), loss_finite=finite,
                    reward_finite=jnp.isfinite(traj.rewards).all())
@@ -325,7 +328,8 @@ def make_ppo(config: TrainConfig, mesh: Any = None, experts: Experts | None = No
                 functools.partial(update, axis=env_split.ENV_AXIS),
                 mesh or env_split.run_mesh(1, config.env_devices), state_like())
         return run_chunk(update, evaluate, policy_params, config.updates_per_chunk, state,
-                         nan_mean=("ja_bonus", "divergence", "shared_top_cell"))
+                         nan_mean=("ja_bonus", "divergence", "shared_top_cell",
+                                   "attention_entropy"))
 
     return Learner(config=config, env=base_env, agents=agents,
                    init=functools.partial(init, experts=experts),

@@ -16,6 +16,7 @@ import json
 import os
 import pathlib
 import sys
+import warnings
 from typing import Any
 
 from jaxja import __version__
@@ -389,8 +390,14 @@ def _plot(args: argparse.Namespace) -> None:
     print(f"wrote {args.out}")
 
 
+def _one_line_warning(message: Warning | str, category: type[Warning], *_: Any,
+                      **__: Any) -> str:
+    return f"jaxja: warning: {message}\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    warnings.formatwarning = _one_line_warning  # a warning is one line, as an error is
     from jaxja.run import compile_cache
 
     compile_cache.enable()

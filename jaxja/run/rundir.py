@@ -61,12 +61,16 @@ def replace_text(path: pathlib.Path, text: str) -> None:
 
 def append_rows(path: pathlib.Path, fields: list[str], rows: list[dict[str, Any]],
                 chunks_done: int) -> None:
-    """Append CSV rows (the header first on a new file); on a full disk nothing of them stays."""
+    """Append CSV rows (the header first on a new file); on a full disk nothing of them stays.
+    A file written by an older version keeps its own columns: metrics added since are left
+    out of its rows, so that a resumed old run's metrics.csv stays one table."""
     new = not path.exists()
     size = 0 if new else path.stat().st_size
+    if not new:
+        fields = read_rows(path)[0] or fields
     try:
         with writing(path, chunks_done), open(path, "a", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=fields)
+            w = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
             if new:
                 w.writeheader()
             w.writerows(rows)

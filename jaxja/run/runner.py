@@ -72,7 +72,7 @@ class Run:
         self.out = pathlib.Path(out)
         self.memory_limit = memory_limit  # bytes the programs may use (None: what is free)
         self.fresh, self.created_dir = not resume, not self.out.exists()
-        self._disk_measured = False
+        self._disk_measured = self._disk_warned = False
         self.writer = distributed.is_writer()
         num_seeds = len(rows) if rows else num_seeds
         if num_seeds < 1:
@@ -268,7 +268,8 @@ class Run:
         chunks = self.config.num_chunks
         needed = (self.checkpoints.keep + 1) * checkpoint_bytes + chunks * self.num_seeds * 4096
         free = shutil.disk_usage(self.out).free
-        if free < needed:
+        if free < needed and not self._disk_warned:
+            self._disk_warned = True  # once: at the start, or once a checkpoint measures it
             warnings.warn(f"{self.out}: the disk has {memory.gb(free)} free and this run keeps "
                           f"about {memory.gb(needed)} ({self.checkpoints.keep} checkpoints of "
                           f"{memory.gb(checkpoint_bytes)}, one more while saving, and its logs):"

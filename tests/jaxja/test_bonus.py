@@ -200,3 +200,18 @@ def test_divergence_to_others_holds_the_others_fixed() -> None:
     grad = jax.grad(lambda m: divergence_to_others(m[0], m, 0))(maps)
     assert float(jnp.abs(grad[0]).sum()) > 0
     np.testing.assert_array_equal(grad[1:], 0.0)
+
+
+def test_map_entropy_and_shared_top_cell_match_numpy() -> None:
+    from jaxja.agents.bonus import map_entropy, shared_top_cell
+
+    maps = random_maps(9, (5, 3, 4, 4))
+    ref = [[-(m * np.log(m)).sum() for m in agents] for agents in maps]
+    np.testing.assert_allclose(map_entropy(maps), ref, rtol=1e-5)
+    np.testing.assert_allclose(map_entropy(np.full((4, 4), 1 / 16, np.float32)), np.log(16),
+                               rtol=1e-6)
+    assert float(map_entropy(ONE_HOT[0])) == 0.0
+    top = maps.reshape(5, 3, -1).argmax(-1)
+    np.testing.assert_array_equal(shared_top_cell(maps), (top == top[:, :1]).all(-1))
+    same = np.broadcast_to(ONE_HOT[:1], (3, 3, 3))
+    assert float(shared_top_cell(same)) == 1.0 and float(shared_top_cell(ONE_HOT)) == 0.0

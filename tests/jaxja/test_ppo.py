@@ -72,7 +72,10 @@ def test_train_rewards_add_beta_times_the_bonus():
     learner = make_ppo(tiny(method="ja", beta_warmup_steps=1000, beta_max=0.5))
     state = jax.jit(learner.init)(jax.random.PRNGKey(0))
     _, traj = jax.jit(rollout(learner))(state)
-    rewards, r_ja_mean, div, beta = add_bonus(learner.config, traj, jnp.int32(500))
+    rewards, r_ja_mean, div, top, entropy, beta = add_bonus(learner.config, traj,
+                                                            jnp.int32(500))
+    cells = np.prod(traj.maps.shape[-2:])
+    assert 0.0 <= float(top) <= 1.0 and 0.0 < float(entropy) <= np.log(cells) + 1e-5
     assert float(beta) == pytest.approx(0.25)
     from jaxja.agents import bonus
 
