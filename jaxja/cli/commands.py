@@ -19,7 +19,6 @@ import sys
 import warnings
 from typing import Any
 
-from jaxja import __version__
 from jaxja.config import (
     METHODS,
     PRESET_ENVS,
@@ -59,6 +58,17 @@ trained one after another. Values are comma-separated (';' for a tuple such as f
 _NOT_FLAGS = ("env", "method", "env_overrides", "net", "maddpg")
 
 
+def _version() -> str:
+    """The installed distribution's version (jaxja.__version__, which the cli, a layer below
+    the package root, does not import)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("jaxja")
+    except PackageNotFoundError:
+        return "(not installed)"
+
+
 def _task_budgets() -> str:
     """'Meetup 1,000,000 steps (evaluated every 81,920), ...' from the small preset's tasks."""
     tasks = {k: v for k, v in PRESET_ENVS["small"].items() if "-" not in k}
@@ -81,7 +91,7 @@ def _preset_values(net: bool) -> dict[str, dict[str, Any]]:
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="jaxja", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--version", action="version", version=f"jaxja {__version__}")
+    p.add_argument("--version", action="version", version=f"jaxja {_version()}")
     sub = p.add_subparsers(dest="command", required=True)
 
     t = sub.add_parser("train", help="train agents; writes config.json, metrics.csv, "

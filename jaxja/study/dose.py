@@ -22,7 +22,8 @@ from jaxja.study import stats
 # The measure of attention (training-time and greedy) and of each task's own success.
 ATTENTION = (("divergence", "mean pairwise attention JSD, training"),
              ("eval_divergence", "mean pairwise attention JSD, greedy"),
-             ("eval_shared_top_cell", "steps whose maps peak on one cell, greedy"))
+             ("eval_shared_top_cell", "steps whose maps peak on one cell, greedy"),
+             ("attention_entropy", "entropy of one agent's map, training (nats)"))
 TASK = {"Meetup": ("eval_meetings", "meetings per greedy episode"),
         "StagHunt": ("eval_stags_hunted", "stags per greedy episode")}
 RETURN = ("eval_return", "greedy return")
@@ -43,13 +44,15 @@ def by_value(rows: list[dict[str, Any]], setting: str) -> dict[float, list[dict[
 def dose_table(rows: list[dict[str, Any]], setting: str, env: str, last: int = 3,
                reps: int = stats.BOOTSTRAP_REPS) -> dict[str, Any]:
     """{measure: [{value, seeds, iqm, vs_smallest} per value]} at the end of training (the
-    last `last` evaluation points) and over training (`..._over_training`)."""
+    last `last` evaluation points) and over training (`..._over_training`), for each of
+    `measures(env)` that the rows have (runs of older versions lack the newer measures)."""
     groups = by_value(rows, setting)
     lowest = next(iter(groups))
     table: dict[str, Any] = {"setting": setting, "env": env, "last": last,
                              "env_steps": min(stats.last_step(g) for g in groups.values()),
                              "values": list(groups)}
-    for key, _ in measures(env):
+    table["measures"] = [k for k in measures(env) if k[0] in rows[0]]
+    for key, _ in table["measures"]:
         for suffix, pick in (("", dict(last=last)), ("_over_training", {})):
             base = stats.per_seed(groups[lowest], key, **pick)
             entries = []
@@ -74,7 +77,7 @@ def plot_dose(table: dict[str, Any], rows: list[dict[str, Any]], path: pathlib.P
     import matplotlib.pyplot as plt
 
     setting, env = table["setting"], table["env"]
-    keys = measures(env)
+    keys = [tuple(k) for k in table["measures"]]
     fig, axes = plt.subplots(2, len(keys), figsize=(3.2 * len(keys), 6), dpi=90)
     xs = np.arange(len(table["values"]))
     for ax, (key, label) in zip(axes[0], keys, strict=True):
@@ -89,7 +92,7 @@ def plot_dose(table: dict[str, Any], rows: list[dict[str, Any]], path: pathlib.P
         ax.set_title(label, fontsize=8)
     if "divergence" in dict(keys):
         axes[0][0].axhline(np.log(2), ls="--", color="k", lw=0.8)  # disjoint maps
-    curves = [k for k in (keys[0], keys[-2]) if k in keys]
+    curves = [keys[0], keys[-2]]
     groups = by_value(rows, setting)
     for ax, (key, label) in zip(axes[1], curves, strict=False):
         for value, group in groups.items():
@@ -104,5 +107,80 @@ def plot_dose(table: dict[str, Any], rows: list[dict[str, Any]], path: pathlib.P
     fig.suptitle(f"{env}: {setting} against attention and task, last {table['last']} "
                  f"evaluations, {len(table[keys[0][0]][0]['seeds'])} seeds", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path)
+    fig.savefig(path, dpi=70)
     plt.close(fig)
+
+
+
+def section(table: dict[str, Any], name: str, command: str, commit: str) -> str:
+    """The markdown of one sweep's dose-response: a row per value, a column per measure
+    (IQM over seeds at the end of training, its 95% interval), and each value against the
+    smallest (P(value > smallest) and its interval)."""
+    keys = table["measures"]
+    head = "| " + table["setting"] + " | " + " | ".join(label for _, label in keys) + " |"
+    steps = f"{table['env_steps']:,} env steps per seed"
+    if table["env_steps"] < table.get("total_steps", 0):
+        steps += f" of the {table['total_steps']:,} it trains to: a sweep still running"
+    lines = [f"**{name}** ({table['env']}, {steps}, "
+             f"{len(table[keys[0][0]][0]['seeds'])} seeds; the mean of the last "
+             f"{table['last']} evaluations; IQM [95% CI], then P(value > "
+             f"{table['values'][0]:g}) [95% CI]). Command at commit {commit}: `{command}`",
+             "", head, "|" + "---|" * (len(keys) + 1)]
+    for i, value in enumerate(table["values"]):
+        cells = []
+        for key, _ in keys:
+            e = table[key][i]
+            text = stats.interval(tuple(e["iqm"]))
+            if "vs_smallest" in e:
+                text += f"; P {stats.interval(tuple(e['vs_smallest']['p']))}"
+            cells.append(text)
+        lines.append(f"| {value:g} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_results(sweep_dir: pathlib.Path, out: pathlib.Path, setting: str,
+                  command: str, commit: str, last: int = 3) -> dict[str, Any]:
+    """A sweep's dose-response into `out`: its metrics.csv and sweep.json (to redraw every
+    curve), dose.json (the table, the command and commit) and dose.png."""
+    import csv
+    import json
+    import shutil
+
+    from jaxja.run.sweep import Sweep
+
+    sweep = Sweep(None, None, sweep_dir, resume=True, progress=False)
+    rows = sweep.rows()  # every program's evaluations so far (a sweep still training too)
+    if not rows:
+        raise ValueError(f"{sweep_dir} has no finished evaluation yet")
+    table = dose_table(rows, setting, sweep.base.env, last)
+    table.update(command=command, commit=commit, total_steps=sweep.base.total_steps)
+    out.mkdir(parents=True, exist_ok=True)
+    fields = list(dict.fromkeys(k for r in rows for k in r))
+    with open(out / "metrics.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=fields)
+        writer.writeheader()
+        writer.writerows(rows)
+    shutil.copyfile(sweep_dir / "sweep.json", out / "sweep.json")
+    (out / "dose.json").write_text(json.dumps(table, indent=1))
+    plot_dose(table, rows, out / "dose.png")
+    return table
+
+
+MARK = "<!-- dose:{name} -->"
+END = "<!-- /dose:{name} -->"
+
+
+def fill_page(text: str, results: pathlib.Path) -> str:
+    """`text` with each `<!-- dose:NAME -->...<!-- /dose:NAME -->` block written anew from
+    results/NAME/dose.json (and its figure)."""
+    import json
+    import re
+
+    def block(m: re.Match) -> str:
+        name = m.group(1)
+        table = json.loads((results / name / "dose.json").read_text())
+        body = section(table, name, table["command"], table["commit"])
+        figure = f"![{name}](results/dose/{name}/dose.png)\n"
+        return f"{MARK.format(name=name)}\n{body}\n{figure}{END.format(name=name)}"
+
+    return re.sub(r"<!-- dose:([\w.-]+) -->.*?<!-- /dose:\1 -->", block, text, flags=re.S)
