@@ -89,9 +89,6 @@ class MultiGridEnv:
         """How many cells each object setting fills besides the agents (the fit check)."""
         return {}
 
-    def num_objects(self) -> int:
-        return sum(v * c for k, (v, c) in self.layout_cells().items() if k != "num_agents")
-
     @property
     def height(self) -> int:
         return self.size

@@ -277,7 +277,7 @@ def _recorded(meta: dict[str, Any], path: pathlib.Path) -> int | None:
 
 def _train_config(args: argparse.Namespace) -> TrainConfig:
     """The preset, then the flags given on top of it."""
-    base = preset_settings(args.preset, args.env, args.method)
+    base = preset_settings(args.preset, args.env)
     env_overrides = {**dict(base.get("env_overrides", ())),
                      **parse_overrides(args.env_arg, "--env-arg")}
     net = dataclasses.replace(base.get("net", NetConfig()),

@@ -63,17 +63,14 @@ PRESET_ENVS: dict[str, dict[str, dict[str, Any]]] = {
                          eval_every=40_960),
         "ColorGather": dict(_TASK, env_overrides=(("size", 8),), total_steps=491_520,
                             eval_every=40_960),
-        "TaskList": _TASKLIST,
-        # the novices of section 5.3 need the experts' network (a TaskList run's)
-        "TaskList-Experts": _TASKLIST,
+        "TaskList": _TASKLIST,  # TaskList-Experts' novices too (a variant trains as its base)
     },
 }
 
 
-def preset_settings(name: str, env: str | None = None,
-                    method: str | None = None) -> dict[str, Any]:
+def preset_settings(name: str, env: str | None = None) -> dict[str, Any]:
     """The settings preset `name` gives for `env` (default: TrainConfig's env; a variant
-    without settings of its own gets its base env's) and `method`."""
+    without settings of its own gets its base env's)."""
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r}: allowed {', '.join(PRESETS)}")
     env = TrainConfig.env if env is None else env
@@ -84,9 +81,9 @@ def preset_settings(name: str, env: str | None = None,
 
 
 def preset(name: str, **overrides: Any) -> TrainConfig:
-    """A TrainConfig from a preset name (and its per-env settings for overrides' env and
-    method) and overrides."""
-    settings = preset_settings(name, overrides.get("env"), overrides.get("method"))
+    """A TrainConfig from a preset name (and its per-env settings for overrides' env) and
+    overrides."""
+    settings = preset_settings(name, overrides.get("env"))
     return TrainConfig().replace(**{**settings, **overrides})
 
 

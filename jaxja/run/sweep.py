@@ -136,9 +136,10 @@ class Sweep:
                  devices: int | None = None, memory_limit: int | None = None):
         self.out = pathlib.Path(out)
         self.progress, self.devices, self.memory_limit = progress, devices, memory_limit
+        found = None
         if not resume:
             base = base.validate()
-            self.programs = programs(base, grid)  # every error before anything is written
+            found = programs(base, grid)  # every error before anything is written
         text = distributed.on_writer(lambda: self._prepare(base, grid, num_seeds, seed,
                                                            resume, overwrite))
         spec = json.loads(text)
@@ -147,7 +148,7 @@ class Sweep:
         self.base = TrainConfig.from_dict(spec["config"]).validate()
         self.grid, self.num_seeds, self.seed = spec["grid"], spec["num_seeds"], spec["seed"]
         self.splits = {int(k): int(v) for k, v in spec.get("splits", {}).items()}
-        self.programs = programs(self.base, self.grid)
+        self.programs = found or programs(self.base, self.grid)
 
     def _prepare(self, base: TrainConfig | None, grid: dict[str, list[Any]] | None,
                  num_seeds: int, seed: int, resume: bool, overwrite: bool) -> str:
