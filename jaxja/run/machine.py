@@ -45,14 +45,17 @@ def machine() -> dict[str, Any]:
     }
 
 
-def record_machine(run_dir: pathlib.Path, first_chunk: int) -> None:
-    """Append where the chunks from `first_chunk` on are trained to DIR/machines.jsonl."""
+def record_machine(run_dir: pathlib.Path, first_chunk: int,
+                   memory_bytes: int | None = None) -> None:
+    """Append where the chunks from `first_chunk` on are trained to DIR/machines.jsonl, and
+    what their program needs in memory (`jaxja.run.memory`)."""
     m = machine()
     line = {"first_chunk": first_chunk, "started": time.strftime("%Y-%m-%dT%H:%M:%SZ",
                                                                   time.gmtime()),
             "cpu": m["cpu"], "cores": m["nproc"], "device": m["device"],
             "devices": m["num_devices"], "jax": m["jax"],
-            "xla_flags": os.environ.get("XLA_FLAGS", "")}
+            "xla_flags": os.environ.get("XLA_FLAGS", ""),
+            **({"memory_bytes": memory_bytes} if memory_bytes is not None else {})}
     with open(run_dir / MACHINES, "a") as fh:
         fh.write(json.dumps(line) + "\n")
 

@@ -73,6 +73,7 @@ class Run:
         self.memory_limit = memory_limit  # bytes the programs may use (None: what is free)
         self.fresh, self.created_dir = not resume, not self.out.exists()
         self._disk_measured = self._disk_warned = False
+        self.memory_needed: int | None = None  # bytes, once a program is checked
         self.writer = distributed.is_writer()
         num_seeds = len(rows) if rows else num_seeds
         if num_seeds < 1:
@@ -186,7 +187,7 @@ class Run:
                    desc=f"{self.config.method} {self.config.env}", dynamic_ncols=True)
         step = self._compile(stop, state, done, bar) if done < todo else None
         if step is not None and self.writer:
-            record_machine(self.out, done)
+            record_machine(self.out, done, self.memory_needed)
         host = None
         for chunk in range(done, todo):
             t0 = time.perf_counter()
@@ -253,10 +254,12 @@ class Run:
                                    len(self.sharding.addressable_devices), host_copy)
 
     def _check_memory(self, program: Any, state: Any, what: str, host_copy: bool = True) -> None:
-        """Refuse (memory.DoesNotFit, one line) a program that would not fit, before it runs."""
+        """Refuse (memory.DoesNotFit, one line) a program that would not fit, before it runs;
+        `memory_needed` keeps what the last one checked needs."""
         multiple = self.config.num_minibatches * self.config.env_devices
-        memory.check(self.memory_need(program, state, host_copy), self.config.rollout_len,
-                     multiple, self.memory_limit, what)
+        need = self.memory_need(program, state, host_copy)
+        self.memory_needed = need.total
+        memory.check(need, self.config.rollout_len, multiple, self.memory_limit, what)
 
     def _warn_if_disk_short(self, checkpoint_bytes: int) -> None:
         """One line, before a run of hours, when the disk cannot hold what it will keep: its

@@ -34,19 +34,28 @@ def run_table(specs: dict[str, RunSpec], preset: str) -> list[str]:
     return lines
 
 
+def verdict_table(claims: dict[str, dict[str, Any]], missing: dict[str, str],
+                  report: str = "") -> list[str]:
+    """The verdicts' table: a row per claim (its title linking to its section of `report`,
+    its verdict and why), or why it was not measured; also the README's, from results.json."""
+    lines = ["| claim | verdict | why |", "|---|---|---|"]
+    for claim in CLAIMS:
+        if claim in claims:
+            c = claims[claim]
+            lines.append(f"| [{c['title']}]({report}#{claim}) | **{c['verdict']}** | "
+                         f"{c['why']} |")
+        elif claim in missing:
+            lines.append(f"| {claim} | not measured | {missing[claim]} |")
+    return lines
+
+
 def write_report(out: pathlib.Path, budget: Budget, specs: dict[str, RunSpec],
                  sections: dict[str, Section], missing: dict[str, str],
                  seconds: float) -> pathlib.Path:
     """REPORT.md (every claim: its section, or why it is missing) and results.json."""
     lines = [f"# jaxja reproduce: the paper's claims at the `{budget.name}` budget", "",
-             _machine(seconds, budget, out, specs), "", "## Verdicts", "",
-             "| claim | verdict | why |", "|---|---|---|"]
-    for claim in CLAIMS:
-        if claim in sections:
-            s = sections[claim]
-            lines.append(f"| [{s.title}](#{claim}) | **{s.verdict}** | {s.why} |")
-        elif claim in missing:
-            lines.append(f"| {claim} | not measured | {missing[claim]} |")
+             _machine(seconds, budget, out, specs), "", "## Verdicts", ""]
+    lines += verdict_table({c: dataclasses.asdict(s) for c, s in sections.items()}, missing)
     for claim, s in sections.items():
         lines += ["", f'<a id="{claim}"></a>', f"## {s.title}", "", f"The paper: {s.paper}",
                   "", f"**Verdict: {s.verdict}** ({s.why}).", "",
@@ -72,9 +81,10 @@ def _machine(seconds: float, budget: Budget, out: pathlib.Path,
             f"training and measuring took {seconds / 60:.0f} minutes in this invocation, and "
             f"the runs' chunks {_hours_text(_chunk_hours(out, specs))} (every invocation, "
             f"compilation left out); load average {os.getloadavg()[2]:.1f} over "
-            "the 15 minutes before this was written. Tables of final values give mean ± standard "
-            "deviation over seeds. Comparisons use rliable: the IQM of each side with its 95% "
-            "stratified-bootstrap interval, and P(first > second) with its interval; a pair "
+            f"the 15 minutes before this was written. {_memory_text(out, specs)}"
+            "Tables of final values give mean ± standard deviation over seeds. Comparisons "
+            "use rliable: the IQM of each side with its 95% stratified-bootstrap interval, "
+            "and P(first > second) with its interval; a pair "
             "holds (>) when that interval lies above 0.5, is reversed (<) below 0.5, and is "
             "not told apart (~) otherwise. A claimed order is reproduced when every pair of "
             "it holds and not reproduced otherwise; a claimed equality is reproduced when not "
@@ -107,6 +117,22 @@ def _paper_budget() -> str:
             f"{flops / H100_FP32_FLOPS / 3600:.1f} hours on one H100 at its fp32 peak, and that "
             "time over the fraction of the peak it reaches, which no accelerator at hand could "
             "measure (`bench/train_throughput.py --configs paper` measures it there).")
+
+
+def _memory_text(out: pathlib.Path, specs: dict[str, RunSpec]) -> str:
+    """'The largest program, RUN's, needed X GB of memory (XLA's analysis, checked before it
+    ran). ' from the runs' machines.jsonl; '' before any run recorded it."""
+    from jaxja.run.machine import read_machines
+    from jaxja.run.memory import gb
+    from jaxja.study.execute import run_dir
+
+    needs = [(m["memory_bytes"], spec.name) for spec in specs.values()
+             for m in read_machines(run_dir(out, spec.name)) if "memory_bytes" in m]
+    if not needs:
+        return ""
+    most, name = max(needs)
+    return (f"The largest program, {name}'s, needed {gb(most)} of memory (XLA's analysis, "
+            "checked against what the machine had before each run trained). ")
 
 
 def _chunk_hours(out: pathlib.Path, specs: dict[str, RunSpec]) -> dict[str, float]:

@@ -400,3 +400,17 @@ def test_the_divergences_verdict_names_each_pair_and_its_interval(tmp_path):
     tie = stats.interval(ctx.compare(same, same).improvement)
     assert section.why == ("a divergence differs beyond seed noise: jsd vs kl > (P 1.00 "
                            f"[1.00, 1.00]); jsd vs clipped_jsd ~ (P {tie})")
+
+
+def test_the_report_says_how_much_memory_the_largest_program_needed(smoke):
+    from jaxja.run.machine import read_machines
+    from jaxja.run.memory import gb
+    from jaxja.study.execute import run_dir
+
+    needs = [(m["memory_bytes"], p.name) for p in (smoke / "runs").iterdir()
+             for m in read_machines(p) if "memory_bytes" in m]
+    assert needs, "every run records what its program needed"
+    most, name = max(needs)
+    assert f"The largest program, {name}'s, needed {gb(most)} of memory" in (
+        smoke / "REPORT.md").read_text()
+    assert run_dir(smoke, name).is_dir()
