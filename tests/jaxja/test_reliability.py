@@ -192,8 +192,8 @@ def test_a_full_disk_stops_with_the_path_and_keeps_what_was_written(cache_dir):
         assert proc.returncode == 1, err
         assert "no space left on the device writing" in err and "Traceback" not in err
         lines = err.strip().splitlines()  # the disk warning before the run, then the error
-        assert len(lines) <= 2 and "no space left" in lines[-1], err
-        assert len(lines) == 1 or lines[0].startswith("jaxja: warning: "), err
+        assert len(lines) == 2 and "no space left" in lines[-1], err
+        assert lines[0].startswith("jaxja: warning: ") and "the disk has" in lines[0], err
         json.loads((out / "config.json").read_text())  # intact
         fields, complete = rundir.read_rows(out / "metrics.csv")
         text = (out / "metrics.csv").read_text() if (out / "metrics.csv").exists() else ""
