@@ -133,14 +133,17 @@ def _parser() -> argparse.ArgumentParser:
                        "what is missing, writes DIR/REPORT.md, DIR/results.json, DIR/figures")
     r.add_argument("--budget", default="smoke", help="smoke (minutes on 2 cores: checks the "
                    "pipeline, measures nothing), cpu (a night or more on 2 cores: 3 seeds, the "
-                   "`small` preset's networks, said in the report), paper (the paper's sizes, "
-                   "25M steps, 5 seeds: for accelerators)")
+                   "`small` preset's networks, said in the report), night (Meetup, StagHunt "
+                   "and the mechanism only, StagHunt past 3M steps, ja, attention and ippo: "
+                   "about 10 hours on 2 cores), paper (the paper's sizes, 25M steps, 5 seeds: "
+                   "for accelerators)")
     r.add_argument("--out", required=True, help="study directory")
     r.add_argument("--only", default=None, metavar="CLAIM,...",
-                   help="claims to run: meetup, staghunt, colorgather, attention, "
-                   "generalisation, experts, divergences, cost (default: all)")
+                   help="claims to run: meetup, staghunt, colorgather, attention, mechanism, "
+                   "generalisation, experts, divergences, cost (default: all of the budget's)")
     r.add_argument("--seeds", type=int, default=None,
-                   help="seeds per run (default: the budget's, 2 for smoke, 3 cpu, 5 paper)")
+                   help="seeds per run (default: the budget's, 2 for smoke, 3 cpu and night, "
+                   "5 paper)")
     r.add_argument("--resume", action="store_true",
                    help="continue the study in --out: finished runs are skipped")
     r.add_argument("--report-only", action="store_true", help="train nothing: write the "

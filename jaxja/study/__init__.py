@@ -31,7 +31,8 @@ def reproduce(budget: str, out: str | pathlib.Path, only: str | None = None,
     still training there is only read)."""
     if budget not in BUDGETS:
         raise ValueError(f"--budget {budget!r}: allowed {', '.join(BUDGETS)}")
-    plan, claims = BUDGETS[budget], parse_claims(only)
+    plan = BUDGETS[budget]
+    claims = parse_claims(only, plan.claims)
     seeds = plan.seeds if seeds is None else seeds
     if seeds < 2:
         raise ValueError(f"--seeds {seeds}: a study needs at least 2 seeds (standard "
@@ -44,7 +45,7 @@ def reproduce(budget: str, out: str | pathlib.Path, only: str | None = None,
     else:
         _check_out(out, resume)
     specs = run_specs(plan, seeds)
-    todo = _ordered(specs, claims)
+    todo = _ordered(specs, claims, plan.methods)
     for spec in todo:  # a study directory of other settings fails before anything trains
         if (run_dir(out, spec.name) / "config.json").exists():
             check_same_run(spec, run_dir(out, spec.name))
@@ -54,7 +55,7 @@ def reproduce(budget: str, out: str | pathlib.Path, only: str | None = None,
                disable=not progress, dynamic_ncols=True)
     try:
         for claim in claims:
-            names = _ordered(specs, (claim,))
+            names = _ordered(specs, (claim,), plan.methods)
             bar.set_description(f"study: {claim}")
             train_runs(names, out, progress=False, on_steps=bar.update)
             if measured_on.get(claim) != ctx.available(claim):  # else measured on these runs
@@ -79,11 +80,12 @@ def _check_out(out: pathlib.Path, resume: bool) -> None:
     out.mkdir(parents=True, exist_ok=True)
 
 
-def _ordered(specs: dict[str, RunSpec], claims: tuple[str, ...]) -> list[RunSpec]:
-    """The runs of `claims`, each once, a run's `needs` before it."""
+def _ordered(specs: dict[str, RunSpec], claims: tuple[str, ...],
+             methods: tuple[str, ...]) -> list[RunSpec]:
+    """The runs of `claims` (comparing `methods`), each once, a run's `needs` before it."""
     names: list[str] = []
     for claim in claims:
-        for name in claim_runs(claim):
+        for name in claim_runs(claim, methods):
             for n in (specs[name].needs, name):
                 if n is not None and n not in names:
                     names.append(n)
@@ -92,16 +94,16 @@ def _ordered(specs: dict[str, RunSpec], claims: tuple[str, ...]) -> list[RunSpec
 
 # Claims measured on the runs that have finished when some have not: the runs they need.
 _PARTIAL = {"meetup": ("meetup-ja",), "staghunt": ("staghunt-ja",), "divergences": ("meetup-ja",),
-            "generalisation": ()}
+            "generalisation": (), "mechanism": ()}
 
 
 def _measurable(ctx: Context, claim: str) -> bool:
     if claim == "cost":  # measured once, when asked for: it times updates
         return (ctx.out / "evals" / COST_EVAL).exists()
     done = ctx.available(claim)
-    if len(done) == len(claim_runs(claim)):
+    if len(done) == len(ctx.claim_runs(claim)):
         return True
-    least = 1 if claim == "generalisation" else 2
+    least = 1 if claim in ("generalisation", "mechanism") else 2
     return claim in _PARTIAL and len(done) >= least and set(_PARTIAL[claim]) <= set(done)
 
 
@@ -118,7 +120,9 @@ def _write(out: pathlib.Path, ctx: Context, sections: dict[str, Section],
     for claim in CLAIMS:
         if claim in sections:
             continue
-        if _measurable(ctx, claim):
+        if claim not in ctx.budget.claims:
+            missing[claim] = f"not part of the `{ctx.budget.name}` budget"
+        elif _measurable(ctx, claim):
             _measure(ctx, claim, sections, measured_on)
         else:
             missing[claim] = "not run yet (`--only " + claim + " --resume`)"

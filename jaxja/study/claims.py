@@ -12,7 +12,7 @@ import numpy as np
 from jaxja.run.plots import plot_runs, read_metrics
 from jaxja.study import measures, stats
 from jaxja.study.execute import chunks_done, run_dir
-from jaxja.study.matrix import BASE_ENVS, Budget, RunSpec, claim_runs
+from jaxja.study.matrix import BASE_ENVS, MECHANISM_ENVS, Budget, RunSpec, claim_runs
 
 
 @dataclasses.dataclass
@@ -45,9 +45,13 @@ class Context:
         return (path / "config.json").exists() and chunks_done(path) >= \
             self.specs[name].config.num_chunks
 
+    def claim_runs(self, claim: str) -> tuple[str, ...]:
+        """The runs a claim reads at this budget."""
+        return claim_runs(claim, self.budget.methods)
+
     def available(self, claim: str) -> tuple[str, ...]:
         """The claim's runs that have finished (a partial claim is measured on them)."""
-        return tuple(n for n in claim_runs(claim) if self.finished(n))
+        return tuple(n for n in self.claim_runs(claim) if self.finished(n))
 
     def random(self, name: str) -> float:
         cfg = self.specs[name].config
@@ -129,14 +133,14 @@ def _finals(ctx: Context, names: tuple[str, ...], keys: tuple[str, ...]) -> list
 def _section(ctx: Context, claim: str, title: str, paper: str, lines: list[str], verdict: str,
              why: str, figures: list[str], numbers: dict | None = None) -> Section:
     """A claim measured on fewer runs than it needs is inconclusive."""
-    missing = [n for n in claim_runs(claim) if not ctx.finished(n)]
+    missing = [n for n in ctx.claim_runs(claim) if not ctx.finished(n)]
     if missing:
         why += f"; not finished yet: {', '.join(missing)}"
         lines = [f"**Partial:** {', '.join(missing)} not finished yet; measured on the "
                  "others.", ""] + lines
         verdict = stats.INCONCLUSIVE
-    return Section(claim, title, paper, list(claim_runs(claim)), lines, verdict, why, figures,
-                   numbers or {})
+    return Section(claim, title, paper, list(ctx.claim_runs(claim)), lines, verdict, why,
+                   figures, numbers or {})
 
 
 def meetup(ctx: Context) -> Section:
@@ -190,7 +194,7 @@ def staghunt(ctx: Context) -> Section:
 
 
 def colorgather(ctx: Context) -> Section:
-    names = claim_runs("colorgather")
+    names = ctx.claim_runs("colorgather")
     panels = (("eval_return", "greedy return"), ("eval_coins_collected", "coins collected"))
     fig = _curves(ctx, names, panels, "colorgather.png", "ColorGather", baseline=names[0])
     iqm = _iqm_figure(ctx, names, "eval_return", "greedy return", "colorgather-iqm.png",
@@ -218,7 +222,7 @@ def attention(ctx: Context) -> Section:
     JSD of their maps."""
     from jaxja.study.pictures import attention_pictures
 
-    names = claim_runs("attention")
+    names = ctx.claim_runs("attention")
     episodes = ctx.budget.attention_episodes
     got = {n: measures.cached(ctx.out / "evals" / f"mutual-{n}.json",
                               lambda n=n: measures.mutual_attention(run_dir(ctx.out, n),
@@ -246,6 +250,37 @@ def attention(ctx: Context) -> Section:
                     "more than agents with attention alone (Meetup and StagHunt).", lines,
                     stats.ordered_verdict(signs),
                     "; ".join(words), figures, {"mutual": got})
+
+
+def mechanism(ctx: Context) -> Section:
+    """The bonus's dose-response: one ja program per task, beta_max swept as a traced setting;
+    each beta's training-time JSD against beta 0's, at the end of training and over it."""
+    from jaxja.study import dose
+
+    lines, signs, words, figures, numbers = [], [], [], [], {}
+    for name in ctx.available("mechanism"):
+        env = MECHANISM_ENVS[name.split("-", 1)[1]]
+        table = dose.dose_table(ctx.rows(name), "beta_max", env, reps=ctx.budget.bootstrap_reps)
+        numbers[env] = table
+        dose.plot_dose(table, ctx.rows(name), ctx.figure(f"{name}.png"))
+        figures.append(f"figures/{name}.png")
+        held = [e["value"] for e, over in zip(table["divergence"][1:],
+                                              table["divergence_over_training"][1:], strict=True)
+                if e["vs_smallest"]["sign"] == over["vs_smallest"]["sign"] == stats.BELOW]
+        signs.append(stats.ABOVE if held else stats.SAME)
+        words.append(f"{env}: " + (f"lower JSD than beta 0 at the end and over training at "
+                                   f"beta {', '.join(f'{b:g}' for b in held)}" if held else
+                                   "no beta lowers the JSD below beta 0's at the end and over "
+                                   "training"))
+        lines += [dose.section(table, name), ""]
+    lines += ["The bonus makes attention joint on a task when some beta's training-time JSD "
+              "is lower than beta 0's beyond seed noise (P(value > 0) below 0.5) both at the "
+              "end of training and averaged over it. The task's own measure at each beta says "
+              "what the bonus costs."]
+    return _section(ctx, "mechanism", "The mechanism: the bonus makes attention joint (4.2)",
+                    "the joint-attention bonus lowers the divergence between the agents' "
+                    "attention maps, the more so the larger its weight.", lines,
+                    stats.ordered_verdict(signs), "; ".join(words), figures, numbers)
 
 
 def generalisation(ctx: Context) -> Section:
@@ -301,7 +336,7 @@ EXPERT_GOAL = 0.5
 
 
 def experts(ctx: Context) -> Section:
-    expert, *novices = claim_runs("experts")
+    expert, *novices = ctx.claim_runs("experts")
     for rows in (ctx.rows(n) for n in novices):
         for r in rows:  # the novices are agents 1 and 2 (the expert fills position 0)
             r["novice_return"] = (r["eval_return_agent1"] + r["eval_return_agent2"]) / 2
@@ -389,5 +424,5 @@ def cost(ctx: Context) -> Section:
 
 
 ANALYSES = {"meetup": meetup, "staghunt": staghunt, "colorgather": colorgather,
-            "attention": attention, "generalisation": generalisation, "experts": experts,
-            "divergences": divergences, "cost": cost}
+            "attention": attention, "mechanism": mechanism, "generalisation": generalisation,
+            "experts": experts, "divergences": divergences, "cost": cost}

@@ -49,7 +49,7 @@ def dose_table(rows: list[dict[str, Any]], setting: str, env: str, last: int = 3
     groups = by_value(rows, setting)
     lowest = next(iter(groups))
     table: dict[str, Any] = {"setting": setting, "env": env, "last": last,
-                             "env_steps": min(stats.last_step(g) for g in groups.values()),
+                             "env_steps": int(min(stats.last_step(g) for g in groups.values())),
                              "values": list(groups)}
     table["measures"] = [k for k in measures(env) if k[0] in rows[0]]
     for key, _ in table["measures"]:
@@ -112,10 +112,11 @@ def plot_dose(table: dict[str, Any], rows: list[dict[str, Any]], path: pathlib.P
 
 
 
-def section(table: dict[str, Any], name: str, command: str, commit: str) -> str:
+def section(table: dict[str, Any], name: str, command: str | None = None,
+            commit: str | None = None) -> str:
     """The markdown of one sweep's dose-response: a row per value, a column per measure
     (IQM over seeds at the end of training, its 95% interval), and each value against the
-    smallest (P(value > smallest) and its interval)."""
+    smallest (P(value > smallest) and its interval); the command and commit when given."""
     keys = table["measures"]
     head = "| " + table["setting"] + " | " + " | ".join(label for _, label in keys) + " |"
     steps = f"{table['env_steps']:,} env steps per seed"
@@ -124,7 +125,8 @@ def section(table: dict[str, Any], name: str, command: str, commit: str) -> str:
     lines = [f"**{name}** ({table['env']}, {steps}, "
              f"{len(table[keys[0][0]][0]['seeds'])} seeds; the mean of the last "
              f"{table['last']} evaluations; IQM [95% CI], then P(value > "
-             f"{table['values'][0]:g}) [95% CI]). Command at commit {commit}: `{command}`",
+             f"{table['values'][0]:g}) [95% CI])."
+             + (f" Command at commit {commit}: `{command}`" if command else ""),
              "", head, "|" + "---|" * (len(keys) + 1)]
     for i, value in enumerate(table["values"]):
         cells = []

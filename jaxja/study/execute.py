@@ -28,12 +28,15 @@ def chunks_done(path: pathlib.Path) -> int:
 
 def check_same_run(spec: RunSpec, path: pathlib.Path) -> None:
     """A run already in the study directory must be the one the study plans."""
-    config, seeds, _ = rundir.read_config(path)
-    if config != spec.config or seeds != spec.seeds:
+    config, lanes, _ = rundir.read_config(path)
+    rows = rundir.read_run_rows(path) if spec.rows else None
+    if config != spec.config or lanes != spec.lanes or (spec.rows and rows != list(spec.rows)):
         diff = [f.name for f in dataclasses.fields(config)
                 if getattr(config, f.name) != getattr(spec.config, f.name)]
-        if seeds != spec.seeds:
-            diff.append(f"seeds ({seeds} there, {spec.seeds} planned)")
+        if lanes != spec.lanes:
+            diff.append(f"seeds ({lanes} there, {spec.lanes} planned)")
+        elif spec.rows and rows != list(spec.rows):
+            diff.append("the swept settings (run.json's rows)")
         raise ValueError(f"{path} was trained with other settings than this study plans "
                          f"(they differ in {diff}); use another --out, or the same --budget "
                          "and --seeds as before")
@@ -43,7 +46,7 @@ def steps_left(spec: RunSpec, out: pathlib.Path) -> int:
     """Env steps per seed still to train (summed over seeds: the study's progress unit)."""
     path = run_dir(out, spec.name)
     done = chunks_done(path) if (path / "config.json").exists() else 0
-    return (spec.config.num_chunks - done) * spec.config.steps_per_chunk * spec.seeds
+    return (spec.config.num_chunks - done) * spec.config.steps_per_chunk * spec.lanes
 
 
 def train_runs(specs: Iterable[RunSpec], out: pathlib.Path, progress: bool = True,
@@ -61,8 +64,9 @@ def train_runs(specs: Iterable[RunSpec], out: pathlib.Path, progress: bool = Tru
                 continue
         path.parent.mkdir(parents=True, exist_ok=True)
         run = Run(None if exists else spec.config, path, num_seeds=spec.seeds,
-                  resume=exists, overwrite=not exists and path.exists(), progress=progress)
+                  resume=exists, overwrite=not exists and path.exists(), progress=progress,
+                  rows=list(spec.rows) if spec.rows and not exists else None)
         run.train(handle_signals=True,
-                  on_chunk=lambda steps, n=spec.seeds: on_steps(steps * n))
+                  on_chunk=lambda steps, n=spec.lanes: on_steps(steps * n))
         trained.append(spec.name)
     return trained

@@ -29,6 +29,10 @@ def run_table(specs: dict[str, RunSpec], preset: str) -> list[str]:
         if c.experts:
             extra.append(f"experts at {list(c.expert_positions(3))} from "
                          f"{pathlib.Path(c.experts).name}")
+        if spec.rows:  # one program over a traced setting
+            swept = [k for k in spec.rows[0] if k != "seed"]
+            extra += [f"{k} in {sorted({r[k] for r in spec.rows})} (one program)"
+                      for k in swept]
         lines.append(f"| {spec.name} | {c.env} ({env}) | {c.method} | {spec.seeds} | "
                      f"{c.num_chunks * c.steps_per_chunk:,} | {preset} | {'; '.join(extra)} |")
     return lines
@@ -105,8 +109,8 @@ def _paper_budget() -> str:
     """The `paper` budget's matrix in one sentence, for the accelerator it needs, with the
     time it would take at one GPU's peak (a bound: the fraction of peak is not measured)."""
     specs = run_specs(BUDGETS["paper"], BUDGETS["paper"].seeds)
-    steps = sum(s.config.total_steps * s.seeds for s in specs.values())
-    flops = sum(s.config.total_steps * s.seeds * PAPER_FLOPS_PER_STEP[
+    steps = sum(s.config.total_steps * s.lanes for s in specs.values())
+    flops = sum(s.config.total_steps * s.lanes * PAPER_FLOPS_PER_STEP[
         "maddpg" if s.config.method == "maddpg" else "ppo"] for s in specs.values())
     single = [n for n, s in specs.items() if s.seeds == 1]
     return (f"The `paper` budget trains {len(specs)} runs of {BUDGETS['paper'].seeds} seeds "
@@ -152,7 +156,7 @@ def _chunk_hours(out: pathlib.Path, specs: dict[str, RunSpec]) -> dict[str, floa
         for chunk, steps_per_s in rate.items():
             if steps_per_s > 0:
                 label = _machine_label([m for m in machines if m["first_chunk"] <= chunk])
-                seconds = spec.config.steps_per_chunk * spec.seeds / steps_per_s
+                seconds = spec.config.steps_per_chunk * spec.lanes / steps_per_s
                 hours[label] = hours.get(label, 0.0) + seconds / 3600
     return hours
 
@@ -182,7 +186,8 @@ def _run_summary(out: pathlib.Path, spec: RunSpec) -> dict[str, Any]:
     summary: dict[str, Any] = {"config": spec.config.to_dict(), "seeds": spec.seeds}
     if metrics.exists():
         rows = read_metrics(metrics)
-        summary["final_eval_return"] = mean_std(per_seed(rows, "eval_return", last=3))
+        if not spec.rows:  # a swept run's seeds repeat per setting: its claim summarises it
+            summary["final_eval_return"] = mean_std(per_seed(rows, "eval_return", last=3))
         summary["env_steps"] = max(r["env_steps"] for r in rows)
     return summary
 

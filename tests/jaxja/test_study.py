@@ -414,3 +414,80 @@ def test_the_report_says_how_much_memory_the_largest_program_needed(smoke):
     assert f"The largest program, {name}'s, needed {gb(most)} of memory" in (
         smoke / "REPORT.md").read_text()
     assert run_dir(smoke, name).is_dir()
+
+
+def _dose_rows(jsd_at_one: float, seeds: int = 3) -> list[dict[str, float]]:
+    """A mechanism run's rows: beta 0 and 1, each seed's JSD with a little seed noise."""
+    return [{"seed": s, "beta_max": b, "chunk": c, "env_steps": 100.0 * (c + 1),
+             "divergence": (jsd_at_one if b else 0.6) + 0.01 * s, "eval_divergence": 0.5,
+             "eval_shared_top_cell": 0.1, "attention_entropy": 1.0, "eval_meetings": 1.0,
+             "eval_stags_hunted": 0.2, "eval_return": 3.0}
+            for b in (0.0, 1.0) for s in range(seeds) for c in range(4)]
+
+
+@pytest.mark.parametrize("meetup_jsd, staghunt_jsd, verdict", [
+    (0.2, 0.3, stats.REPRODUCED), (0.2, 0.6, stats.NOT_REPRODUCED),
+    (0.9, 0.9, stats.NOT_REPRODUCED)])
+def test_the_mechanism_holds_where_a_beta_lowers_the_jsd_on_every_task(
+        tmp_path, meetup_jsd, staghunt_jsd, verdict):
+    """Beta 1's training JSD against beta 0's, per task, from one swept run each; a JSD that
+    rises with beta (0.9) is no more joint than one that does not move."""
+    from jaxja.study import claims
+
+    specs = run_specs(BUDGETS["smoke"], 3)
+    ctx = claims.Context(tmp_path, BUDGETS["smoke"], specs, _rows={
+        "mechanism-meetup": _dose_rows(meetup_jsd), "mechanism-staghunt": _dose_rows(staghunt_jsd)})
+    ctx.finished = lambda name: True
+    section = claims.mechanism(ctx)
+    assert section.verdict == verdict, section.why
+    assert ("Meetup: lower JSD than beta 0 at the end and over training at beta 1"
+            in section.why) == (meetup_jsd < 0.6)
+    assert section.figures == ["figures/mechanism-meetup.png", "figures/mechanism-staghunt.png"]
+    for figure in section.figures:
+        assert (tmp_path / figure).stat().st_size > 1000
+    iqm = section.numbers["Meetup"]["divergence"][1]["iqm"][0]
+    assert iqm == pytest.approx(meetup_jsd + 0.01, abs=1e-9)  # the middle seed's, IQM of 3
+
+
+def test_the_mechanism_trains_one_program_per_task_over_the_budgets_betas():
+    for budget in BUDGETS.values():
+        specs = run_specs(budget, 3)
+        for task in ("meetup", "staghunt"):
+            spec = specs[f"mechanism-{task}"]
+            assert spec.config.method == "ja"
+            assert spec.lanes == 3 * len(budget.betas) and budget.betas[0] == 0
+            assert sorted({(r["seed"], r["beta_max"]) for r in spec.rows}) == sorted(
+                (s, b) for s in range(3) for b in budget.betas)
+
+
+def test_a_study_refuses_a_mechanism_run_of_other_betas(tmp_path):
+    """A swept run already in the study must have the planned rows, not just the config."""
+    from jaxja.run import rundir
+    from jaxja.study.execute import check_same_run
+
+    spec = run_specs(BUDGETS["smoke"], 2)["mechanism-meetup"]
+    path = run_dir(tmp_path, spec.name)
+    path.mkdir(parents=True)
+    rows = [dict(r, beta_max=0.5 if r["beta_max"] else 0.0) for r in spec.rows]
+    rundir.write_config(path, spec.config, spec.lanes, 0, rows)
+    with pytest.raises(ValueError, match="the swept settings"):
+        check_same_run(spec, path)
+    rundir.write_config(path, spec.config, spec.lanes, 0, list(spec.rows))
+    check_same_run(spec, path)  # the planned rows
+
+
+def test_the_night_budget_answers_the_coordination_claims_within_a_night():
+    """StagHunt past 3M env steps per run, ja, attention and ippo at the same steps, and
+    every run of its claims planned; at the ~1,250 env-steps/s that 3 seeds of the `small`
+    preset train at on 2 cores (bench/README.md), it fits in 12 hours."""
+    night = BUDGETS["night"]
+    specs = run_specs(night, night.seeds)
+    assert night.steps["staghunt"] >= 3_000_000 and night.seeds >= 3
+    for claim in night.claims:
+        assert set(claim_runs(claim, night.methods)) <= set(specs), claim
+    assert {s.config.method for s in specs.values()} == {"ja", "attention", "ippo"}
+    assert len({specs[f"staghunt-{m}"].config.total_steps for m in night.methods}) == 1
+    steps = sum(s.config.total_steps * s.lanes for s in specs.values())
+    assert steps / 1250 / 3600 <= 12
+    with pytest.raises(ValueError, match="unknown claim"):
+        parse_claims("experts", night.claims)
