@@ -15,6 +15,7 @@ import time
 from tqdm.auto import tqdm
 
 from jaxja.run.interrupts import RunInterrupted
+from jaxja.study import stats
 from jaxja.study.claims import ANALYSES, COST_EVAL, Context, Section
 from jaxja.study.execute import check_same_run, run_dir, steps_left, train_runs
 from jaxja.study.matrix import BUDGETS, CLAIMS, RunSpec, claim_runs, parse_claims, run_specs
@@ -33,6 +34,7 @@ def reproduce(budget: str, out: str | pathlib.Path, only: str | None = None,
         raise ValueError(f"--budget {budget!r}: allowed {', '.join(BUDGETS)}")
     plan = BUDGETS[budget]
     claims = parse_claims(only, plan.claims)
+    stats.rliable("metrics")  # the study's extra, before anything trains
     seeds = plan.seeds if seeds is None else seeds
     if seeds < 2:
         raise ValueError(f"--seeds {seeds}: a study needs at least 2 seeds (standard "

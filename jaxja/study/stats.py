@@ -18,6 +18,17 @@ from typing import Any
 import numpy as np
 
 ABOVE, BELOW, SAME = ">", "<", "~"
+
+
+def rliable(module: str) -> Any:
+    """rliable's `module`, or an error that says how to install the study's extra."""
+    import importlib
+
+    try:
+        return importlib.import_module(f"rliable.{module}")
+    except ModuleNotFoundError:
+        raise RuntimeError("the study's statistics need rliable: install the `study` extra, "
+                           "`python3 -m pip install -e \".[study]\"` from a checkout") from None
 REPRODUCED, NOT_REPRODUCED, INCONCLUSIVE = "reproduced", "not reproduced", "inconclusive"
 
 
@@ -72,7 +83,7 @@ def interval(x: tuple[float, float, float], digits: int = 2) -> str:
 def _estimates(scores: dict[str, Any], fn: Any, reps: int) -> tuple[dict, dict]:
     import warnings
 
-    from rliable import library as rly
+    rly = rliable("library")
 
     # rliable draws its resamples from NumPy's global generator (not from `random_state`):
     # seeded here and put back after, for the same digits on every call
@@ -90,7 +101,7 @@ def _estimates(scores: dict[str, Any], fn: Any, reps: int) -> tuple[dict, dict]:
 
 def iqm_interval(x: np.ndarray, reps: int = BOOTSTRAP_REPS) -> tuple[float, float, float]:
     """The IQM of one number per seed, with its stratified-bootstrap interval."""
-    from rliable import metrics
+    metrics = rliable("metrics")
 
     x = np.asarray(x, float).reshape(-1, 1)  # runs x tasks (one task)
     point, ci = _estimates({"x": x}, lambda s: np.array([metrics.aggregate_iqm(s)]), reps)
@@ -99,7 +110,7 @@ def iqm_interval(x: np.ndarray, reps: int = BOOTSTRAP_REPS) -> tuple[float, floa
 
 def compare(a: np.ndarray, b: np.ndarray, reps: int = BOOTSTRAP_REPS) -> Comparison:
     """a against b: IQMs and P(a > b) with intervals; the sign from P(a > b)'s interval."""
-    from rliable import metrics
+    metrics = rliable("metrics")
 
     a, b = (np.asarray(v, float).reshape(-1, 1) for v in (a, b))
     point, ci = _estimates({"p": (a, b)}, lambda x, y: np.array(
@@ -115,7 +126,7 @@ def iqm_curves(rows: list[dict[str, float]], key: str,
                reps: int = BOOTSTRAP_REPS) -> tuple[np.ndarray, np.ndarray]:
     """(env steps, [3, steps]: IQM over seeds at each evaluation point, its interval's low and
     high); the seeds' curves are cut to the steps all of them reached."""
-    from rliable import metrics
+    metrics = rliable("metrics")
 
     curves = seed_curves(rows, key)
     n = min(len(v) for _, v in curves.values())

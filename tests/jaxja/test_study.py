@@ -491,3 +491,15 @@ def test_the_night_budget_answers_the_coordination_claims_within_a_night():
     assert steps / 1250 / 3600 <= 12
     with pytest.raises(ValueError, match="unknown claim"):
         parse_claims("experts", night.claims)
+
+
+def test_a_study_without_its_extra_says_how_to_install_it(tmp_path, monkeypatch, capsys):
+    """rliable is the `study` extra: without it `jaxja reproduce` stops in one line, before
+    anything is written."""
+    monkeypatch.setitem(sys.modules, "rliable", None)
+    monkeypatch.setitem(sys.modules, "rliable.metrics", None)
+    out = tmp_path / "study"
+    assert main(["reproduce", "--budget", "smoke", "--out", str(out), "--no-progress"]) == 1
+    err = capsys.readouterr().err
+    assert "install the `study` extra" in err and 'pip install -e ".[study]"' in err, err
+    assert not out.exists()
