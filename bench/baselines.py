@@ -10,7 +10,8 @@ keys; the best is the highest mean return (a maximum over noisy means: a conserv
     python bench/baselines.py                      # the four tasks of the `small` preset
     python bench/baselines.py --env StagHunt --env-arg size=8
 
-Writes bench/results/baselines.json (one record per task: return, events, settings).
+Writes bench/results/baselines.json (one record per task: return, events, settings, the
+episodes), from which docs/learning.md's table is written (`markdown`; a test checks it).
 """
 
 from __future__ import annotations
@@ -30,9 +31,35 @@ from jaxja_envs.overrides import parse_overrides
 
 RESULTS = pathlib.Path(__file__).resolve().parent / "results" / "baselines.json"
 ACTIONS = ("left", "right", "forward", "pickup", "drop", "toggle", "done")
-# The tasks as the `small` preset trains them (jaxja/config/presets.py).
-TASKS = {"StagHunt": {"size": 8}, "ColorGather": {"size": 8},
-         "TaskList": {"size": 8, "num_agents": 1}, "Meetup": {"size": 8}}
+
+
+def tasks() -> list[tuple[str, dict[str, Any]]]:
+    """The tasks as the `small` preset trains them (its env settings; TaskList's expert
+    alone), and Meetup with the env's own reward (the paper's `previous_target`) beside the
+    preset's `current_target`: the two give different bars."""
+    from jaxja.config import preset
+
+    def settings(env: str) -> dict[str, Any]:
+        return dict(sorted(dict(preset("small", env=env).env_overrides).items()))
+
+    return [("StagHunt", settings("StagHunt")), ("ColorGather", settings("ColorGather")),
+            ("TaskList", settings("TaskList") | {"num_agents": 1}),
+            ("Meetup", settings("Meetup")),
+            ("Meetup", settings("Meetup") | {"distance_reward": "previous_target"})]
+
+
+def markdown(records: list[dict[str, Any]]) -> list[str]:
+    """The bars' table (docs/learning.md's, written from baselines.json by this code)."""
+    lines = ["| task (its settings) | agents | uniform random | best image-blind policy | "
+             "the best blind policy's events per episode |", "|---|---|---|---|---|"]
+    for r in records:
+        env = jaxja_envs.make(r["env"], **r["settings"])
+        settings = ", ".join(f"{k}={v}" for k, v in r["settings"].items())
+        events = ", ".join(f"{k} {v:g}" for k, v in r["best_blind"]["events"].items() if v)
+        lines.append(f"| {r['env']} ({settings}) | {env.num_agents} | "
+                     f"{r['uniform']['return']:.2f} | {r['best_blind']['return']:.2f} | "
+                     f"{events or 'none'} |")
+    return lines
 
 
 def candidates(seed: int = 0) -> np.ndarray:
@@ -93,8 +120,8 @@ def main() -> None:
     p.add_argument("--episodes", type=int, default=256)
     p.add_argument("--out", type=pathlib.Path, default=RESULTS)
     args = p.parse_args()
-    tasks = ({args.env: parse_overrides(args.env_arg, "--env-arg")} if args.env else TASKS)
-    records = [baselines(name, settings, args.episodes) for name, settings in tasks.items()]
+    todo = ([(args.env, parse_overrides(args.env_arg, "--env-arg"))] if args.env else tasks())
+    records = [baselines(name, settings, args.episodes) for name, settings in todo]
     print(f"{'task':<40} {'uniform':>9} {'best blind':>11}  best blind's events")
     for r in records:
         label = f"{r['env']} {r['settings']}"

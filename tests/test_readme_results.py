@@ -19,3 +19,22 @@ def test_the_readme_verdicts_are_the_committed_studys():
         expected = verdict_table(results["claims"], results.get("missing", {}),
                                  f"{study}/REPORT.md")
         assert table.splitlines() == expected, f"rewrite the README's table from {study}"
+
+
+def test_the_bars_table_is_the_committed_baselines():
+    """docs/learning.md's random and blind bars are bench/results/baselines.json's, written
+    by bench/baselines.py's own table code, each row naming its settings."""
+    import sys
+
+    sys.path.insert(0, str(ROOT / "bench"))
+    try:
+        from baselines import markdown
+    finally:
+        sys.path.remove(str(ROOT / "bench"))
+    text = (ROOT / "docs" / "learning.md").read_text()
+    found = re.findall(r"<!-- baselines:(\S+) -->\n(.*?)\n<!-- /baselines -->", text, re.S)
+    assert found, "docs/learning.md has no baselines table"
+    for source, table in found:
+        records = json.loads((ROOT / source).read_text())["records"]
+        assert table.splitlines() == markdown(records), f"rewrite the table from {source}"
+        assert all(r["episodes"] == 256 for r in records)
