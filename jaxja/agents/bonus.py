@@ -14,12 +14,12 @@ from typing import Literal
 import jax
 import jax.numpy as jnp
 
+from jaxja.config.train import AGGREGATIONS, CLIP_THRESHOLD, DIVERGENCES
+
 Kind = Literal["jsd", "kl", "clipped_jsd"]
 Aggregation = Literal["shared", "per_agent"]
-KINDS: tuple[str, ...] = ("jsd", "kl", "clipped_jsd")
-AGGREGATIONS: tuple[str, ...] = ("shared", "per_agent")
+KINDS: tuple[str, ...] = DIVERGENCES
 EPS = 1e-8
-CLIP_THRESHOLD = 0.1  # default relative threshold for clipped JSD (the paper gives none)
 
 
 def _sum_map(x: jax.Array) -> jax.Array:

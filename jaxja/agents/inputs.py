@@ -23,6 +23,7 @@ import jax
 import jax.numpy as jnp
 
 from jaxja_envs import constants as C
+from jaxja_envs.rules import direction_vector
 
 NUM_STATES = 4  # door: open 0, closed 1, locked 2; agent: its direction 0-3
 
@@ -112,8 +113,8 @@ def _agent_features(cfg: Any, grid: tuple[int, int], position: jax.Array | None,
         parts.append(((rx == 0) & (ry == 0)).astype(jnp.float32))
     if cfg.relative_coords:
         d = jnp.asarray(direction, jnp.int32)[..., None, None, None]
-        dx = jnp.where(d == 0, 1, jnp.where(d == 2, -1, 0))
-        dy = jnp.where(d == 1, 1, jnp.where(d == 3, -1, 0))
+        vec = direction_vector(d)
+        dx, dy = vec[..., 0], vec[..., 1]
         scale = inside / max(hgt, wid)
         parts.append((rx * dx + ry * dy) * scale)  # ahead
         parts.append((-rx * dy + ry * dx) * scale)  # right: turning right from (dx, dy)
@@ -129,8 +130,8 @@ def front_cell(cfg: Any, image: jax.Array, position: jax.Array,
     image = jnp.asarray(image)
     hgt, wid = image.shape[-3:-1]
     pos, d = jnp.asarray(position, jnp.int32), jnp.asarray(direction, jnp.int32)
-    fx = jnp.clip(pos[..., 0] + jnp.where(d == 0, 1, jnp.where(d == 2, -1, 0)), 0, wid - 1)
-    fy = jnp.clip(pos[..., 1] + jnp.where(d == 1, 1, jnp.where(d == 3, -1, 0)), 0, hgt - 1)
+    ahead = pos + direction_vector(d)
+    fx, fy = jnp.clip(ahead[..., 0], 0, wid - 1), jnp.clip(ahead[..., 1], 0, hgt - 1)
     flat = image.reshape(image.shape[:-3] + (hgt * wid, 3))
     if flat.ndim - 2 == fx.ndim - 1:  # one image for all agents: the agent axis is last
         flat = flat[..., None, :, :]

@@ -12,6 +12,7 @@ import jax.numpy as jnp
 
 from jaxja.agents import bonus
 from jaxja.agents.io import add_time, agent_major
+from jaxja.config.train import CLIP_THRESHOLD
 from jaxja_envs.rollout import random_policy, rollout
 
 
@@ -35,7 +36,7 @@ def epsilon_greedy(key: jax.Array, greedy: jax.Array, num_actions: int,
 
 
 def greedy_policy(agents: Any, params: Any, divergence: str = "jsd",
-                  aggregation: str = "shared", clip_threshold: float = 0.1,
+                  aggregation: str = "shared", clip_threshold: float = CLIP_THRESHOLD,
                   greedy: bool | jax.Array = True, epsilon: float | jax.Array = 0.0):
     """A rollout policy of the agents' argmax actions (epsilon-greedy ones with `epsilon` >
     0; sampled ones where `greedy` is False). `greedy` and `epsilon` may be traced (the
@@ -70,7 +71,7 @@ _ATTENTION_MEASURES = ("ja_bonus", "divergence", "shared_top_cell", "attention_e
 
 
 def make_evaluate(env: Any, agents: Any, num_episodes: int, divergence: str = "jsd",
-                  aggregation: str = "shared", clip_threshold: float = 0.1,
+                  aggregation: str = "shared", clip_threshold: float = CLIP_THRESHOLD,
                   stochastic: bool = True, epsilon: float = 0.0):
     """evaluate(params, key) -> dict of scalars over `num_episodes` episodes run in parallel.
 
@@ -136,3 +137,10 @@ def random_policy_return(env: Any, key: jax.Array, num_episodes: int = 64) -> ja
     trained policy must beat."""
     _, traj = rollout(env, random_policy(env), key, env.max_steps, num_episodes)
     return (traj.reward.sum(-1) * traj.alive).sum(0).mean()
+
+
+def random_return(env: Any, seed: int = 0, num_episodes: int = 64) -> float:
+    """`random_policy_return` compiled and run once, from PRNGKey(seed): the dashed line of
+    the runs' curves and of the study's figures."""
+    return float(jax.jit(random_policy_return, static_argnums=(0, 2))(
+        env, jax.random.PRNGKey(seed), num_episodes))

@@ -15,6 +15,7 @@ from jaxja.config.net import NetConfig
 METHODS = ("ippo", "attention", "ja", "maddpg")
 DIVERGENCES = ("jsd", "kl", "clipped_jsd")
 AGGREGATIONS = ("shared", "per_agent")
+CLIP_THRESHOLD = 0.1  # clipped JSD's relative threshold (the paper gives none)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -51,7 +52,7 @@ class TrainConfig:
     divergence: str = setting("jsd", "divergence between attention maps", DIVERGENCES)
     aggregation: str = setting("shared", "bonus over agent pairs: shared sum (the paper) or "
                                "per agent (the released code)", AGGREGATIONS)
-    clip_threshold: float = setting(0.1, "threshold of the clipped_jsd divergence")
+    clip_threshold: float = setting(CLIP_THRESHOLD, "threshold of the clipped_jsd divergence")
     # evaluation
     eval_every: int = setting(20_000, "env steps between greedy evaluations (chunk length)")
     eval_episodes: int = setting(10, "greedy evaluation episodes per seed")

@@ -24,7 +24,7 @@ import jax
 import numpy as np
 from tqdm.auto import tqdm
 
-from jaxja.algos.evaluation import random_policy_return
+from jaxja.algos.evaluation import random_return
 from jaxja.algos.hparams import check_row_settings, hparams
 from jaxja.algos.hparams import stack as stack_hparams
 from jaxja.config import TrainConfig
@@ -346,11 +346,7 @@ class Run:
         return path
 
 
-@functools.cache
-def _random_return(env: Any) -> float:
-    """The uniform random policy's mean return on `env` (64 episodes; once per env)."""
-    return float(jax.jit(random_policy_return, static_argnums=(0, 2))(
-        env, jax.random.PRNGKey(0), 64))
+_random_return = functools.cache(random_return)  # once per env in a process
 
 
 def _parse_run(found: str) -> tuple[TrainConfig, int, int, list[dict[str, Any]] | None,

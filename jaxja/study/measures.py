@@ -53,11 +53,9 @@ def generalisation(run_path: pathlib.Path, variant: str, episodes: int) -> dict[
 
 def random_return(config: TrainConfig, episodes: int = 64) -> float:
     """Mean greedy-evaluation-style return of uniformly random actions on the run's env."""
-    from jaxja.algos.evaluation import random_policy_return
+    from jaxja.algos.evaluation import random_return as env_random_return
 
-    env = config.make_env()
-    return float(jax.jit(lambda k: random_policy_return(env, k, episodes))(
-        jax.random.PRNGKey(123)))
+    return env_random_return(config.make_env(), seed=123, num_episodes=episodes)
 
 
 def mutual_attention(run_path: pathlib.Path, episodes: int) -> dict[str, list[float]]:
