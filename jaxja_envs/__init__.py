@@ -26,12 +26,3 @@ __all__ = ["AutoReset", "ColorGather", "Empty", "EnvState", "EpisodeStats", "Mee
 from jaxja_envs import render  # noqa: E402  (NumPy renderer; imageio loads on the first GIF)
 
 __all__ += ["render"]
-
-# gymnasium.make("jaxja/Empty-8x8-v0") after `import jaxja_envs`, where gymnasium is installed.
-try:
-    from jaxja_envs.adapters.gymnasium import register_ids as _register_ids
-except ModuleNotFoundError as _err:  # gymnasium is not installed: nothing to register
-    if _err.name != "gymnasium":
-        raise
-else:
-    _register_ids()

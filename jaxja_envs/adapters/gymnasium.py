@@ -1,7 +1,7 @@
 """Gymnasium: one-agent settings of jaxja's environments as `gymnasium.Env`.
 
     env = jaxja_envs.gymnasium_env("Empty", size=6)        # or any env with num_agents=1
-    env = gymnasium.make("jaxja/Empty-8x8-v0")             # after `import jaxja_envs`
+    env = gymnasium.make("jaxja_envs.adapters.gymnasium:jaxja/Empty-8x8-v0")  # registers them
     obs, info = env.reset(seed=0)                          # obs: dict image, direction, ...
     obs, reward, terminated, truncated, info = env.step(2)
 
@@ -100,3 +100,8 @@ def register_ids() -> None:
         if env_id not in gymnasium.registry:
             gymnasium.register(id=env_id, entry_point=f"{__name__}:GymnasiumEnv",
                                kwargs={"name": name, **settings})
+
+
+# Importing this module registers the ids (as `gymnasium.make("MODULE:ID")` expects); `import
+# jaxja_envs` alone registers nothing.
+register_ids()
