@@ -1,6 +1,7 @@
 """Where each agent's attention goes, per lane of a run or sweep program: the share of its
 head-mean map on its own cell, within its own 3x3 neighbourhood, and on the other agents'
-cells, its entropy and the agents' mean pairwise JSD, over greedy episodes (a uniform map
+cells, its entropy, the agents' mean pairwise JSD and how far apart they stand (mean
+Chebyshev distance over pairs), over greedy episodes (a uniform map
 puts 1/64 on a cell of an 8x8 grid and at most 9/64 in a 3x3 block; its entropy is ln 64 =
 4.16 nats).
 
@@ -42,16 +43,19 @@ def shares(env, agents, params, key, episodes: int) -> dict[str, jax.Array]:
     x, y = pos[..., 0][..., None, None], pos[..., 1][..., None, None]  # [T, N, A, 1, 1]
     own = (maps * ((ys == y) & (xs == x))).sum((-2, -1))  # [T, N, A]
     block = (maps * ((jnp.abs(ys - y) <= 1) & (jnp.abs(xs - x) <= 1))).sum((-2, -1))
-    # on_cell[..., a, j]: agent a's mass on agent j's cell
-    on_cell = jnp.stack([(maps * ((ys == y[:, :, j:j + 1]) & (xs == x[:, :, j:j + 1]))).sum(
-        (-2, -1)) for j in range(maps.shape[2])], -1)
+    cell = ((ys == y) & (xs == x)).astype(maps.dtype)  # [T, N, A, H, W]: each agent's cell
+    on_cell = jnp.einsum("tnahw,tnjhw->tnaj", maps, cell)  # agent a's mass on agent j's cell
     others = on_cell.sum(-1) - jnp.diagonal(on_cell, axis1=-2, axis2=-1)
+    # how far apart the agents stand: the mean over pairs of their Chebyshev distance
+    gap = jnp.abs(pos[:, :, :, None] - pos[:, :, None, :]).max(-1)  # [T, N, A, A]
+    apart = gap.sum(-1) / (gap.shape[-1] - 1)  # [T, N, A]
     alive = traj.alive[..., None]
     mean = lambda v: (v * alive).sum() / (alive.sum() * v.shape[-1])  # noqa: E731
     entropy = bonus.map_entropy(maps)  # [T, N, A]
     jsd = bonus.mean_pairwise_divergence(maps)[..., None]  # [T, N, 1]
     return {"own_cell": mean(own), "own_3x3": mean(block), "other_agents_cells": mean(others),
-            "map_entropy": mean(entropy), "jsd": mean(jnp.broadcast_to(jsd, own.shape))}
+            "map_entropy": mean(entropy), "jsd": mean(jnp.broadcast_to(jsd, own.shape)),
+            "agents_apart": mean(apart)}
 
 
 def main() -> None:

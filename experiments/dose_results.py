@@ -1,7 +1,11 @@
 """Write the dose-response sweeps' results into docs/results/dose/NAME/ and the tables of
 docs/joint-attention.md from them (a sweep still running gives its evaluations so far).
 
-    python experiments/dose_results.py --sweeps sweeps --commit 67679f0
+    python experiments/dose_results.py --sweeps sweeps            # every sweep found
+    python experiments/dose_results.py --sweeps sweeps --only grad-meetup
+
+Each result is one or more `jaxja sweep` directories under --sweeps (the commands below, at
+the commit named beside them), read together: values of one setting swept apart.
 """
 
 from __future__ import annotations
@@ -13,20 +17,22 @@ from jaxja.study.dose import fill_page, write_results
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 STUDY = "--seeds 3 --total-steps 491520 --eval-every 40960"
-BETAS = "--grid beta_max=0,0.01,0.03,0.1,0.3,1"
+SHORT = "--seeds 3 --total-steps 245760 --eval-every 40960"
 SHARED = "--shared-keys true --own-cell-channel false --relative-coords false"
-PAPERNET = "--conv-filters 64 --num-heads 4 --head-dim 16 --lstm-size 64 --fc-sizes 64,64"
-GRAD = "--beta-max 0 --grid bonus_grad_coef=0.01,0.1,1"
-# name: (the swept setting, the sweep's flags)
+NO_BONUS = "--method ja --beta-max 0"
+# name: (the swept setting, the commit they trained at, {sweep directory: its flags})
 SWEEPS = {
-    "dose-meetup": ("beta_max", f"--env Meetup --method ja {BETAS} {STUDY}"),
-    "grad-meetup": ("bonus_grad_coef", f"--env Meetup --method ja {GRAD} {STUDY}"),
-    "shared-meetup": ("beta_max", f"--env Meetup --method ja {BETAS} {STUDY} {SHARED}"),
-    "dose-staghunt": ("beta_max", f"--env StagHunt --method ja {BETAS} {STUDY}"),
-    "grad-staghunt": ("bonus_grad_coef", f"--env StagHunt --method ja {GRAD} {STUDY}"),
-    "shared-staghunt": ("beta_max", f"--env StagHunt --method ja {BETAS} {STUDY} {SHARED}"),
-    "papernet-meetup": ("beta_max",
-                        f"--env Meetup --method ja --grid beta_max=0,0.1 {STUDY} {PAPERNET}"),
+    "dose-meetup": ("beta_max", "67679f0", {
+        "dose-meetup": f"--env Meetup --method ja --grid beta_max=0,0.01,0.03,0.1,0.3,1 {STUDY}"}),
+    "grad-meetup": ("bonus_grad_coef", "9ba7537", {
+        "grad0-meetup": f"--env Meetup {NO_BONUS} --grid bonus_grad_coef=0 {SHORT}",
+        "grad-meetup": f"--env Meetup {NO_BONUS} --grid bonus_grad_coef=0.1,1 {SHORT}"}),
+    "shared-meetup": ("beta_max", "9ba7537", {
+        "shared-meetup": f"--env Meetup --method ja --grid beta_max=0,0.1,1 {SHORT} {SHARED}"}),
+    "grad-staghunt": ("bonus_grad_coef", "9ba7537", {
+        "grad-staghunt": f"--env StagHunt {NO_BONUS} --grid bonus_grad_coef=0,0.1 {SHORT}"}),
+    "dose-staghunt": ("beta_max", "9ba7537", {
+        "dose-staghunt": f"--env StagHunt --method ja --grid beta_max=0,0.01,0.1,1 {SHORT}"}),
 }
 
 
@@ -34,16 +40,16 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sweeps", type=pathlib.Path, required=True, help="the sweeps' parent")
-    ap.add_argument("--commit", required=True, help="the commit the sweeps trained at")
-    ap.add_argument("--only", nargs="*", default=None, help="sweep names (default: all found)")
+    ap.add_argument("--only", nargs="*", default=None, help="result names (default: all found)")
     args = ap.parse_args()
     out = ROOT / "docs" / "results" / "dose"
-    for name, (setting, flags) in SWEEPS.items():
-        found = (args.sweeps / name / "sweep.json").exists()
-        if not found or (args.only and name not in args.only):
+    for name, (setting, commit, parts) in SWEEPS.items():
+        dirs = [args.sweeps / d for d in parts if (args.sweeps / d / "sweep.json").exists()]
+        if not dirs or (args.only and name not in args.only):
             continue
-        command = f"jaxja sweep {flags} --out sweeps/{name}"
-        write_results(args.sweeps / name, out / name, setting, command, args.commit)
+        command = "; ".join(f"jaxja sweep {flags} --out sweeps/{d}" for d, flags in parts.items()
+                            if args.sweeps / d in dirs)
+        write_results(dirs, out / name, setting, command, commit)
         print(f"wrote {out / name}")
     page = ROOT / "docs" / "joint-attention.md"
     page.write_text(fill_page(page.read_text(), out))

@@ -140,29 +140,32 @@ def section(table: dict[str, Any], name: str, command: str | None = None,
     return "\n".join(lines) + "\n"
 
 
-def write_results(sweep_dir: pathlib.Path, out: pathlib.Path, setting: str,
+def write_results(sweep_dirs: list[pathlib.Path], out: pathlib.Path, setting: str,
                   command: str, commit: str, last: int = 3) -> dict[str, Any]:
-    """A sweep's dose-response into `out`: its metrics.csv and sweep.json (to redraw every
-    curve), dose.json (the table, the command and commit) and dose.png."""
+    """The dose-response of one or more sweeps of the same base config (values of `setting`
+    swept apart) into `out`: their metrics.csv and sweep.json files (to redraw every curve),
+    dose.json (the table, the command and commit) and dose.png."""
     import csv
     import json
     import shutil
 
     from jaxja.run.sweep import Sweep
 
-    sweep = Sweep(None, None, sweep_dir, resume=True, progress=False)
-    rows = sweep.rows()  # every program's evaluations so far (a sweep still training too)
+    sweeps = [Sweep(None, None, d, resume=True, progress=False) for d in sweep_dirs]
+    rows = [r for s in sweeps for r in s.rows()]  # every evaluation so far (running ones too)
     if not rows:
-        raise ValueError(f"{sweep_dir} has no finished evaluation yet")
-    table = dose_table(rows, setting, sweep.base.env, last)
-    table.update(command=command, commit=commit, total_steps=sweep.base.total_steps)
+        raise ValueError(f"{', '.join(map(str, sweep_dirs))}: no finished evaluation yet")
+    base = sweeps[0].base
+    table = dose_table(rows, setting, base.env, last)
+    table.update(command=command, commit=commit, total_steps=base.total_steps)
     out.mkdir(parents=True, exist_ok=True)
     fields = list(dict.fromkeys(k for r in rows for k in r))
     with open(out / "metrics.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=fields)
         writer.writeheader()
         writer.writerows(rows)
-    shutil.copyfile(sweep_dir / "sweep.json", out / "sweep.json")
+    for i, d in enumerate(sweep_dirs):
+        shutil.copyfile(d / "sweep.json", out / ("sweep.json" if i == 0 else f"sweep{i}.json"))
     (out / "dose.json").write_text(json.dumps(table, indent=1))
     plot_dose(table, rows, out / "dose.png")
     return table
