@@ -38,3 +38,17 @@ def test_the_bars_table_is_the_committed_baselines():
         records = json.loads((ROOT / source).read_text())["records"]
         assert table.splitlines() == markdown(records), f"rewrite the table from {source}"
         assert all(r["episodes"] == 256 for r in records)
+
+
+def test_the_bench_tables_are_the_committed_records():
+    """bench/README.md's tables are written from bench/results/*.json by bench/tables.py."""
+    import sys
+
+    sys.path.insert(0, str(ROOT / "bench"))
+    try:
+        import tables
+    finally:
+        sys.path.remove(str(ROOT / "bench"))
+    text = tables.README.read_text()
+    assert set(re.findall(r"<!-- table:(\w+) -->", text)) == set(tables.TABLES)
+    assert tables.fill(text) == text, "rewrite them: python bench/tables.py"
