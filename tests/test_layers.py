@@ -1,8 +1,8 @@
 """The packages' layers: every import (inside functions too) runs down the layers, and no module
 imports, directly or through others, itself.
 
-jaxja: config < agents < algos < run < study < cli; the package root (`jaxja`) and `__main__`
-sit above all, and nothing inside imports the root. jaxja_envs: its core < render < adapters <
+jaxja: config < agents < algos < figures < run < study < cli; the package root (`jaxja`) and
+`__main__` sit above all, and nothing inside imports the root. jaxja_envs: its core < render < adapters <
 cli; jaxja_envs is below all of jaxja.
 """
 
@@ -18,8 +18,8 @@ PACKAGES = ("jaxja_envs", "jaxja")
 # (package, subpackage or module directly under it) -> layer; unnamed ones are layer 0.
 LAYERS = {
     "jaxja_envs": {"render": 1, "adapters": 2, "cli": 3, "__main__": 3},
-    "jaxja": {"config": 0, "agents": 1, "algos": 2, "run": 3, "study": 4, "cli": 5,
-              "__main__": 6},
+    "jaxja": {"config": 0, "agents": 1, "algos": 2, "figures": 3, "run": 4, "study": 5,
+              "cli": 6, "__main__": 7},
 }
 TOP = 100  # a package root: the public facade, above everything of its package
 

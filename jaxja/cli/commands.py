@@ -314,7 +314,7 @@ def _train(args: argparse.Namespace) -> None:
     if not args.no_attention and run.learner.agents.has_attention:
         import jax
 
-        from jaxja.run.attention_viz import write_attention
+        from jaxja.figures.episode import write_attention
         from jaxja.run.finished import seed_params
 
         path = write_attention(run.learner.env, run.learner.agents, seed_params(run, state, 0),
@@ -366,7 +366,7 @@ def _eval(args: argparse.Namespace) -> None:
 def _attention(args: argparse.Namespace) -> None:
     import jax
 
-    from jaxja.run.attention_viz import write_attention
+    from jaxja.figures.episode import write_attention
     from jaxja.run.finished import load_run, seed_params
 
     run, state = load_run(args.run)
@@ -392,7 +392,8 @@ def _reproduce(args: argparse.Namespace) -> None:
 
 
 def _plot(args: argparse.Namespace) -> None:
-    from jaxja.run.plots import plot_runs, read_metrics
+    from jaxja.figures.curves import plot_runs
+    from jaxja.run.rundir import read_metrics
 
     runs = {}
     for r in args.runs:

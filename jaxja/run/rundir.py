@@ -82,6 +82,13 @@ def append_rows(path: pathlib.Path, fields: list[str], rows: list[dict[str, Any]
         raise
 
 
+def read_metrics(path: pathlib.Path) -> list[dict[str, float]]:
+    """metrics.csv's rows as floats (an empty cell or "nan" reads as NaN)."""
+    with open(path, newline="") as f:
+        return [{k: float(v) if v not in ("", "nan") else float("nan") for k, v in row.items()}
+                for row in csv.DictReader(f)]
+
+
 def read_rows(path: pathlib.Path) -> tuple[list[str] | None, list[dict[str, str]]]:
     """(header, complete rows) of a metrics.csv; a half-written last row is left out."""
     if not path.exists():

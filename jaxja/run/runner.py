@@ -28,15 +28,18 @@ from jaxja.algos.evaluation import random_return
 from jaxja.algos.hparams import check_row_settings, hparams
 from jaxja.algos.hparams import stack as stack_hparams
 from jaxja.config import TrainConfig
+from jaxja.figures.curves import plot_runs
 from jaxja.run import distributed, memory, rundir
 from jaxja.run.checkpoints import Checkpoints
 from jaxja.run.devices import seed_devices, seed_sharding
 from jaxja.run.experts import load_experts
 from jaxja.run.interrupts import NoSignals, RunInterrupted, StopOnSignal
 from jaxja.run.machine import record_machine
-from jaxja.run.plots import plot_runs, read_metrics
 from jaxja.run.programs import programs
-from jaxja.run.rundir import RunDirError  # noqa: F401  (part of the runner's API)
+from jaxja.run.rundir import (
+    RunDirError,  # noqa: F401  (part of the runner's API)
+    read_metrics,
+)
 
 FIRST_COLUMNS = ("seed", "chunk", "env_steps", "eval_return", "train_return", "ja_bonus",
                  "divergence", "entropy", "steps_per_s")

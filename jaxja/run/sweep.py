@@ -33,8 +33,9 @@ from jaxja.config.flags import parser_for
 from jaxja.config.maddpg import PREFIX as MADDPG_PREFIX
 from jaxja.config.maddpg import MaddpgConfig
 from jaxja.config.net import NetConfig
+from jaxja.figures.sweep import plot_sweep
 from jaxja.run import distributed, memory, rundir
-from jaxja.run.plots import read_metrics
+from jaxja.run.rundir import read_metrics
 
 Setting = dict[str, Any]
 _INTEGERS = ("seed", "chunk", "env_steps")  # metrics.csv columns read back as floats
@@ -243,7 +244,7 @@ class Sweep:
         _write_csv(self.out / "metrics.csv", fields, rows)
         summary = summarize(rows, names)
         _write_csv(self.out / "summary.csv", list(summary[0]) if summary else names, summary)
-        plot_sweep(summary, self.grid, self.out)
+        plot_sweep(summary, self.grid, self.out, rundir.writing)
 
 
 def summarize(rows: list[dict[str, Any]], names: list[str],
@@ -265,44 +266,6 @@ def summarize(rows: list[dict[str, Any]], names: list[str],
                     "final_return_mean": final.mean(), "final_return_std": final.std(),
                     "best_return_mean": best.mean(), "best_return_std": best.std()})
     return out
-
-
-def plot_sweep(summary: list[dict[str, Any]], grid: dict[str, list[Any]],
-               out: pathlib.Path) -> None:
-    """sweep_NAME.png per swept setting: final greedy return (mean and std over seeds)
-    against its values, one line per combination of the other settings."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    for name, values in grid.items():
-        numeric = all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
-        position = (lambda v: float(v)) if numeric else (
-            lambda v, vs=[str(x) for x in values]: float(vs.index(str(v))))
-        fig, ax = plt.subplots(figsize=(5, 3.5), dpi=100)
-        lines: dict[str, list[dict[str, Any]]] = {}
-        for r in summary:
-            label = ", ".join(f"{n}={r[n]:g}" if isinstance(r[n], float) else f"{n}={r[n]}"
-                              for n in grid if n != name)
-            lines.setdefault(label, []).append(r)
-        for label, rs in lines.items():
-            rs = sorted(rs, key=lambda r: position(r[name]))
-            ax.errorbar([position(r[name]) for r in rs], [r["final_return_mean"] for r in rs],
-                        yerr=[r["final_return_std"] for r in rs], marker="o", capsize=3,
-                        label=label or None)
-        if numeric and min(values) > 0 and max(values) / min(values) >= 10:
-            ax.set_xscale("log")
-        if not numeric:
-            ax.set_xticks(range(len(values)), [str(v) for v in values])
-        ax.set_xlabel(name)
-        ax.set_ylabel("final greedy return")
-        ax.set_title(f"{name}: mean and std over seeds", fontsize=10)
-        if len(lines) > 1:
-            ax.legend(fontsize=7)
-        fig.tight_layout()
-        with rundir.writing(out / f"sweep_{name}.png"):
-            fig.savefig(out / f"sweep_{name}.png")
-        plt.close(fig)
 
 
 def _write_csv(path: pathlib.Path, fields: list[str], rows: list[dict[str, Any]]) -> None:

@@ -9,7 +9,8 @@ from typing import Any
 
 import numpy as np
 
-from jaxja.run.plots import plot_runs, read_metrics
+from jaxja.figures.curves import plot_runs
+from jaxja.run.rundir import read_metrics
 from jaxja.study import measures, stats
 from jaxja.study.execute import chunks_done, run_dir
 from jaxja.study.matrix import BASE_ENVS, MECHANISM_ENVS, Budget, RunSpec, claim_runs
@@ -82,11 +83,10 @@ def _iqm_figure(ctx: Context, names: tuple[str, ...], key: str, label: str, file
                 title: str) -> str:
     """Sample-efficiency curves: the IQM over seeds at each evaluation point, with its 95%
     stratified-bootstrap interval (rliable)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
-    fig, ax = plt.subplots(figsize=(5, 3.5), dpi=80)
+    fig = Figure(figsize=(5, 3.5), dpi=80)
+    ax = fig.subplots()
     for n in names:
         steps, (iqm, low, high) = stats.iqm_curves(ctx.rows(n), key, ctx.budget.bootstrap_reps)
         line, = ax.plot(steps, iqm, label=_label(n))
@@ -97,7 +97,6 @@ def _iqm_figure(ctx: Context, names: tuple[str, ...], key: str, label: str, file
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(ctx.figure(file))
-    plt.close(fig)
     return f"figures/{file}"
 
 

@@ -72,13 +72,12 @@ def plot_dose(table: dict[str, Any], rows: list[dict[str, Any]], path: pathlib.P
     """Top: each measure at the end of training against the setting (IQM, 95% interval, the
     seeds as dots). Bottom: the training-time JSD and the task measure over training, one
     line per value."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     setting, env = table["setting"], table["env"]
     keys = [tuple(k) for k in table["measures"]]
-    fig, axes = plt.subplots(2, len(keys), figsize=(3.2 * len(keys), 6), dpi=90)
+    fig = Figure(figsize=(3.2 * len(keys), 6), dpi=90)
+    axes = fig.subplots(2, len(keys))
     xs = np.arange(len(table["values"]))
     for ax, (key, label) in zip(axes[0], keys, strict=True):
         entries = table[key]
@@ -108,7 +107,6 @@ def plot_dose(table: dict[str, Any], rows: list[dict[str, Any]], path: pathlib.P
                  f"evaluations, {len(table[keys[0][0]][0]['seeds'])} seeds", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=70)
-    plt.close(fig)
 
 
 

@@ -14,7 +14,7 @@ from jaxja.study.execute import run_dir
 def attention_pictures(out: pathlib.Path, names: tuple[str, ...],
                        figure: Callable[[str], pathlib.Path]) -> list[str]:
     """figures/attention-<run>.png for each run; their paths relative to `out`."""
-    from jaxja.run.attention_viz import write_attention
+    from jaxja.figures.episode import write_attention
     from jaxja.run.finished import load_run, seed_params
 
     paths = []

@@ -143,7 +143,7 @@ def _chunk_hours(out: pathlib.Path, specs: dict[str, RunSpec]) -> dict[str, floa
     """Hours the study's runs spent in training chunks, from their metrics.csv timings, by
     the machine each chunk ran on (machines.jsonl)."""
     from jaxja.run.machine import read_machines
-    from jaxja.run.plots import read_metrics
+    from jaxja.run.rundir import read_metrics
     from jaxja.study.execute import run_dir
 
     hours: dict[str, float] = {}
@@ -179,7 +179,7 @@ def _hours_text(hours: dict[str, float]) -> str:
 
 
 def _run_summary(out: pathlib.Path, spec: RunSpec) -> dict[str, Any]:
-    from jaxja.run.plots import read_metrics
+    from jaxja.run.rundir import read_metrics
     from jaxja.study.execute import run_dir
 
     metrics = run_dir(out, spec.name) / "metrics.csv"

@@ -15,7 +15,7 @@ import pytest
 
 from jaxja.config import preset
 from jaxja.run.devices import seed_devices
-from jaxja.run.plots import read_metrics
+from jaxja.run.rundir import read_metrics
 from jaxja.run.runner import Run
 
 # Runs in a subprocess: the host device count must be set before JAX starts.

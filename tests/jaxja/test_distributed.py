@@ -16,7 +16,7 @@ import pytest
 from jaxja.config import preset
 from jaxja.run import rundir
 from jaxja.run.distributed import LOST_EXIT_CODE, check_settings, settings_from_env
-from jaxja.run.plots import read_metrics
+from jaxja.run.rundir import read_metrics
 from jaxja.run.runner import Run
 
 FLAGS = ["--env", "Meetup", "--method", "ja", "--preset", "tiny", "--seeds", "2",

@@ -17,8 +17,8 @@ from jaxja.cli.commands import parse_bytes
 from jaxja.config import preset
 from jaxja.run import memory
 from jaxja.run.devices import seed_sharding
-from jaxja.run.plots import read_metrics
 from jaxja.run.programs import programs
+from jaxja.run.rundir import read_metrics
 from jaxja.run.runner import Run
 from jaxja.run.sweep import Sweep, parse_grid
 

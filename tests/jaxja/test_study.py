@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from jaxja.cli.commands import main
-from jaxja.run.attention_figure import mutual_cells, pick_steps
+from jaxja.figures.attention import mutual_cells, pick_steps
 from jaxja.study import CLAIMS, measures, reproduce, stats
 from jaxja.study.execute import chunks_done, run_dir, train_runs
 from jaxja.study.matrix import BUDGETS, claim_runs, parse_claims, run_specs

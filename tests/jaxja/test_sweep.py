@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from jaxja.config import preset
-from jaxja.run.plots import read_metrics
+from jaxja.run.rundir import read_metrics
 from jaxja.run.runner import Run
 from jaxja.run.sweep import Sweep, parse_grid, program_rows, programs
 

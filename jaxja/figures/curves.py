@@ -2,24 +2,15 @@
 
 from __future__ import annotations
 
-import csv
 import pathlib
 from collections import defaultdict
 
 import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import numpy as np
+from matplotlib.figure import Figure
 
 PANELS = (("eval_return", "greedy evaluation return"), ("train_return", "training return"),
           ("divergence", "mean pairwise attention divergence"), ("entropy", "policy entropy"))
-
-
-def read_metrics(path: pathlib.Path) -> list[dict[str, float]]:
-    with open(path, newline="") as f:
-        return [{k: float(v) if v not in ("", "nan") else float("nan") for k, v in row.items()}
-                for row in csv.DictReader(f)]
 
 
 def curves(rows: list[dict[str, float]], key: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -39,9 +30,9 @@ def plot_runs(runs: dict[str, list[dict[str, float]]], out: pathlib.Path, title:
               baselines: dict[str, float] | None = None, dpi: int = 110) -> None:
     """One panel per metric, one line (mean, +-1 std shaded) per run label; `baselines`
     (metric -> value, e.g. a random policy's) are drawn dashed."""
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4), squeeze=False)
-    axes = axes[0]
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    fig = Figure(figsize=(4.2 * len(panels), 3.4))
+    axes = fig.subplots(1, len(panels), squeeze=False)[0]
+    colors = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
     for ax, (key, label) in zip(axes, panels, strict=True):
         if baselines and key in baselines:
             ax.axhline(baselines[key], color="grey", ls="--", lw=1, label="random policy")
@@ -62,4 +53,3 @@ def plot_runs(runs: dict[str, list[dict[str, float]]], out: pathlib.Path, title:
         fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(out, dpi=dpi)
-    plt.close(fig)

@@ -7,14 +7,13 @@ from __future__ import annotations
 import pathlib
 from typing import Any
 
-import matplotlib
+import matplotlib.cm
+import matplotlib.colors as mcolors
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
 
-matplotlib.use("Agg")
-import matplotlib.colors as mcolors  # noqa: E402
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from jaxja_envs.render import agent_color, render_image  # noqa: E402
+from jaxja_envs.render import agent_color, render_image
 
 TOP = 3  # a cell is mutually attended when it is among every agent's TOP most attended
 
@@ -42,8 +41,8 @@ def _cmap(agent: int) -> mcolors.Colormap:
 
 def _outline(ax: Any, mask: np.ndarray) -> None:
     for y, x in zip(*np.nonzero(mask), strict=True):
-        ax.add_patch(plt.Rectangle((x - 0.5, y - 0.5), 1, 1, fill=False, ec="black", lw=2.5))
-        ax.add_patch(plt.Rectangle((x - 0.5, y - 0.5), 1, 1, fill=False, ec="white", lw=1.2))
+        ax.add_patch(Rectangle((x - 0.5, y - 0.5), 1, 1, fill=False, ec="black", lw=2.5))
+        ax.add_patch(Rectangle((x - 0.5, y - 0.5), 1, 1, fill=False, ec="white", lw=1.2))
 
 
 def attention_figure(images: np.ndarray, maps: np.ndarray, alive: np.ndarray,
@@ -55,8 +54,8 @@ def attention_figure(images: np.ndarray, maps: np.ndarray, alive: np.ndarray,
     # One scale for every panel, so strengths compare; white is the uniform weight or less.
     uniform = 1.0 / (height * width)
     vmax = max(float(maps[steps].max()), 2 * uniform)
-    fig, axes = plt.subplots(len(steps), num_agents + 1, squeeze=False,
-                             figsize=(2.3 * (num_agents + 1) + 0.6, 2.3 * len(steps)))
+    fig = Figure(figsize=(2.3 * (num_agents + 1) + 0.6, 2.3 * len(steps)))
+    axes = fig.subplots(len(steps), num_agents + 1, squeeze=False)
     extent = (-0.5, width - 0.5, height - 0.5, -0.5)
     for row, t in zip(axes, steps, strict=True):
         scene = render_image(images[t], tile)
@@ -83,5 +82,4 @@ def attention_figure(images: np.ndarray, maps: np.ndarray, alive: np.ndarray,
                  "cells", fontsize=10)
     out = pathlib.Path(out)
     fig.savefig(out, dpi=72)
-    plt.close(fig)
     return out

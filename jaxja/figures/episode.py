@@ -10,7 +10,7 @@ import jax
 import numpy as np
 
 from jaxja.agents.io import agent_major
-from jaxja.run.attention_figure import attention_figure
+from jaxja.figures.attention import attention_figure
 from jaxja_envs.render import overlay_heatmaps, render_image, write_gif
 from jaxja_envs.rollout import rollout
 
@@ -46,9 +46,9 @@ def attention_frames(images: np.ndarray, maps: np.ndarray, alive: np.ndarray,
 
 def write_attention(env: Any, agents: Any, params: Any, key: jax.Array, out: pathlib.Path,
                     tile: int = 24, steps: int | None = None, overwrite: bool = False,
-                    title: str = "") -> Path:
+                    title: str = "") -> pathlib.Path:
     """A GIF (out ends with .gif) of a greedy episode, or (.png) a figure of a few of its
-    steps with one panel per agent (`jaxja.run.attention_figure`)."""
+    steps with one panel per agent (`jaxja.figures.attention`)."""
     if not agents.has_attention:
         raise ValueError("this run's agents have no attention (method ippo or maddpg); "
                          "train with --method attention or ja")
@@ -62,6 +62,3 @@ def write_attention(env: Any, agents: Any, params: Any, key: jax.Array, out: pat
         return write_gif(attention_frames(images, maps, alive, tile), out, fps=4,
                          overwrite=overwrite)
     return attention_figure(images, maps, alive, out, title, tile=max(tile // 2, 8))
-
-
-Path = pathlib.Path
