@@ -2,8 +2,8 @@
 imports, directly or through others, itself.
 
 jaxja: config < agents < algos < figures < run < study < cli; the package root (`jaxja`) and
-`__main__` sit above all, and nothing inside imports the root. jaxja_envs: its core < render < adapters <
-cli; jaxja_envs is below all of jaxja.
+`__main__` sit above all, and nothing inside imports the root. jaxja_envs: its core < render <
+adapters < cli; jaxja_envs is below all of jaxja.
 """
 
 from __future__ import annotations
