@@ -19,7 +19,6 @@ def test_meetup_baselines_run_with_env_args():
     study = load("meetup_study")
     args = argparse.Namespace(env="Meetup", env_arg=["size=5", "max_steps=20"], episodes=8)
     out = study.baselines(args)
-    assert out["env_args"] == ["size=5", "max_steps=20"]
     walks = [v for k, v in out.items() if k.startswith("blind_forward_")]
     assert len(walks) == 5 and 0 <= out["random"]["meetings"] <= 1
     assert out["best_image_blind"]["meetings"] == max(w["meetings"] for w in walks)

@@ -225,10 +225,21 @@ def test_two_host_devices_compute_what_the_emulation_computes_and_resume_bitwise
                          capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
     assert "same" in out.stdout
-    # regression: a split run could not be evaluated in a process of one device
-    env = {**os.environ, "JAX_PLATFORMS": "cpu"}
-    out = subprocess.run([sys.executable, "-m", "jaxja", "eval", "--run", str(tmp_path / "whole"),
-                          "--episodes", "2"], env=env, capture_output=True, text=True,
-                         timeout=600)
-    assert out.returncode == 0, out.stderr[-3000:]
-    assert (tmp_path / "whole" / "eval-Meetup.json").exists()
+    # regression: a split run could not be evaluated in a process of one device; it
+    # evaluates there as it does in a process of the two devices it trained on
+    results = []
+    for flags in ("", " --xla_force_host_platform_device_count=2"):
+        one = {**os.environ, "JAX_PLATFORMS": "cpu",
+               "XLA_FLAGS": os.environ.get("XLA_FLAGS", "") + flags}
+        json_path = tmp_path / f"eval{len(results)}.json"
+        out = subprocess.run([sys.executable, "-m", "jaxja", "eval", "--run",
+                              str(tmp_path / "whole"), "--episodes", "2", "--json",
+                              str(json_path)], env=one, capture_output=True, text=True,
+                             timeout=600)
+        assert out.returncode == 0, out.stderr[-3000:]
+        results.append(json.loads(json_path.read_text()))
+    single, split = results
+    assert single["episodes"] == 2 and single["env_steps"] > 0
+    assert np.isfinite(list(single["mean"].values())).all()
+    for k, v in single["mean"].items():
+        assert v == pytest.approx(split["mean"][k], abs=1e-5), k

@@ -106,14 +106,21 @@ def test_rollout_marks_episode_starts_and_bootstraps_time_outs():
 
 
 def test_same_seed_same_metrics_different_seeds_differ():
+    """Two lanes of one seed end with the same parameters and metrics, bit for bit; a third
+    seed's parameters differ in every leaf and its rollouts in their rewards and bonus."""
     learner = make_ppo(tiny(method="ja"))
     init, chunk = jax.jit(jax.vmap(learner.init)), jax.jit(jax.vmap(learner.chunk))
     keys = jax.vmap(jax.random.PRNGKey)(jnp.array([0, 0, 1]))
-    _, m = chunk(init(keys))
-    for k in ("loss", "value_loss", "eval_return", "ja_bonus", "env_reward"):
-        v = np.asarray(m[k])
-        assert v[0] == v[1], k
-    assert np.asarray(m["ja_bonus"])[0] != np.asarray(m["ja_bonus"])[2]
+    state, m = chunk(init(keys))
+    for leaf in jax.tree.leaves(state.params):
+        leaf = np.asarray(leaf)
+        np.testing.assert_array_equal(leaf[0], leaf[1])
+        assert not np.array_equal(leaf[0], leaf[2]), leaf.shape
+    for k, v in m.items():
+        v = np.asarray(v)
+        np.testing.assert_array_equal(v[0], v[1], err_msg=k)
+    for k in ("ja_bonus", "env_reward", "loss"):
+        assert not np.array_equal(np.asarray(m[k])[0], np.asarray(m[k])[2]), k
 
 
 def _rows(path):
