@@ -113,11 +113,6 @@ def gradient_steps_per_update(config: TrainConfig) -> int:
     return max(1, config.steps_per_update // config.maddpg.train_every)
 
 
-def actor_logits(nets: Nets, params: Any, obs_a: Any) -> jax.Array:
-    """Agent-major observations [A, N, ...] -> logits [A, N, n_actions]."""
-    return nets.agents.logits_of(params, obs_a)
-
-
 def critic_q(nets: Nets, params: Any, image: jax.Array, scalars: jax.Array,
              actions: jax.Array, obs: Any, all_values: bool = False) -> jax.Array:
     """Stacked critics [A] on a shared input: image [B, ...], scalars [B, A, F], actions
@@ -172,7 +167,7 @@ def act(nets: Nets, env: Any, config: TrainConfig, st: MADDPGState, _: Any = Non
     finished return, finished episodes, policy entropy)."""
     N = st.obs.direction.shape[0]
     key, k_act, k_env = jax.random.split(st.key, 3)
-    logits = actor_logits(nets, st.actor_params, agent_major(st.obs))  # [A, N, n]
+    logits = nets.agents.logits_of(st.actor_params, agent_major(st.obs))  # [A, N, n]
     actions = explore(k_act, logits, config)
     obs, env_state, reward, done, info = jax.vmap(env.step)(
         jax.random.split(k_env, N), st.env_state, actions.T)

@@ -36,10 +36,7 @@ from jaxja.run.experts import load_experts
 from jaxja.run.interrupts import NoSignals, RunInterrupted, StopOnSignal
 from jaxja.run.machine import record_machine
 from jaxja.run.programs import programs
-from jaxja.run.rundir import (
-    RunDirError,  # noqa: F401  (part of the runner's API)
-    read_metrics,
-)
+from jaxja.run.rundir import read_metrics
 
 FIRST_COLUMNS = ("seed", "chunk", "env_steps", "eval_return", "train_return", "ja_bonus",
                  "divergence", "entropy", "steps_per_s")

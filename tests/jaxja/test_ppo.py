@@ -13,7 +13,8 @@ from jaxja.algos.learner import training_env
 from jaxja.algos.ppo import add_bonus, collect_trajectory, make_ppo, ppo_optimizer, ppo_update
 from jaxja.config import preset
 from jaxja.run.machine import cpu_model, read_machines
-from jaxja.run.runner import Run, RunDirError
+from jaxja.run.rundir import RunDirError
+from jaxja.run.runner import Run
 
 # Its module-scoped fixture is costly: keep the module on one xdist worker (--dist loadgroup).
 pytestmark = pytest.mark.xdist_group("test_ppo")
