@@ -119,8 +119,8 @@ def _paper_budget() -> str:
             "per env step that bench/train_throughput.py counts for the paper's network on "
             f"Meetup 12x12 (taken for every env), that is {flops:.1e} FLOP: "
             f"{flops / H100_FP32_FLOPS / 3600:.1f} hours on one H100 at its fp32 peak, and that "
-            "time over the fraction of the peak it reaches, which no accelerator at hand could "
-            "measure (`bench/train_throughput.py --configs paper` measures it there).")
+            "time over the fraction of the peak it reaches, which was not measured "
+            "(`bench/train_throughput.py --configs paper` measures it on an accelerator).")
 
 
 def _memory_text(out: pathlib.Path, specs: dict[str, RunSpec]) -> str:

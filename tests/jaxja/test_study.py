@@ -290,11 +290,11 @@ def test_the_paper_budgets_estimate_sums_its_matrix():
     from jaxja.study import report
 
     specs = run_specs(BUDGETS["paper"], BUDGETS["paper"].seeds)
-    flops = sum(s.config.total_steps * s.seeds * (353e6 if s.config.method == "maddpg"
+    flops = sum(s.config.total_steps * s.lanes * (353e6 if s.config.method == "maddpg"
                                                   else 255e6) for s in specs.values())
     text = report._paper_budget()
-    assert "16 runs of 5 seeds (tasklist-expert: 1)" in text
-    assert "1.90 billion env steps" in text
+    assert "18 runs of 5 seeds (tasklist-expert: 1)" in text  # the mechanism's: 4 betas x 5
+    assert "2.10 billion env steps" in text
     assert f"{flops / 67e12 / 3600:.1f} hours on one H100" in text
     bench = json.loads((pathlib.Path(__file__).parents[2] / "bench" / "results"
                         / "train_throughput.json").read_text())
