@@ -7,6 +7,10 @@ puts 1/64 on a cell of an 8x8 grid and at most 9/64 in a 3x3 block; its entropy 
 
     python experiments/attention_locality.py --run sweeps/dose-meetup/programs/p0 \\
         --json docs/results/dose/dose-meetup/locality.json
+    python experiments/attention_locality.py --run sweeps/grad-meetup/programs/p0 \\
+        --set bonus_grad_coef 0.1 --json docs/results/dose/grad-meetup/locality.json  # adds lanes
+    python experiments/attention_locality.py --json docs/results/dose/dose-meetup/locality.json \\
+        --table beta_max
 
 The run is copied first, so a sweep that is still training is not touched.
 """
@@ -58,13 +62,42 @@ def shares(env, agents, params, key, episodes: int) -> dict[str, jax.Array]:
             "agents_apart": mean(apart)}
 
 
+MEASURES = (("map_entropy", "map entropy (nats; uniform 4.16)"),
+            ("own_3x3", "mass in the agent's own 3x3 block (uniform at most 0.14)"),
+            ("other_agents_cells", "mass on the other agents' cells"),
+            ("jsd", "mean pairwise JSD"), ("agents_apart", "agents apart (cells)"))
+
+
+def table(lanes: list[dict], setting: str) -> list[str]:
+    """Markdown: per value of `setting`, each measure's mean over seeds [min, max]."""
+    values = sorted({lane[setting] for lane in lanes})
+    keys = [(k, label) for k, label in MEASURES if all(k in lane for lane in lanes)]
+    lines = [f"| {setting} | " + " | ".join(label for _, label in keys) + " |",
+             "|---" * (len(keys) + 1) + "|"]
+    for v in values:
+        group = [lane for lane in lanes if lane[setting] == v]
+        cells = []
+        for k, _ in keys:
+            x = [lane[k] for lane in group]
+            cells.append(f"{sum(x) / len(x):.2f} [{min(x):.2f}, {max(x):.2f}]")
+        lines.append(f"| {v:g} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--run", type=pathlib.Path, required=True)
+    ap.add_argument("--run", type=pathlib.Path, default=None)
     ap.add_argument("--json", type=pathlib.Path, required=True)
     ap.add_argument("--episodes", type=int, default=16)
+    ap.add_argument("--set", nargs=2, metavar=("NAME", "VALUE"), default=None,
+                    help="add NAME=VALUE to every lane (a setting that shaped the program)")
+    ap.add_argument("--table", metavar="SETTING", default=None,
+                    help="print --json's lanes as a markdown table by SETTING (no --run)")
     args = ap.parse_args()
+    if args.table:
+        print("\n".join(table(json.loads(args.json.read_text())["lanes"], args.table)))
+        return
     copy = pathlib.Path(tempfile.mkdtemp()) / "run"
     shutil.copytree(args.run, copy, ignore=shutil.ignore_patterns(".lock"))
     run, state = load_run(copy)
@@ -73,8 +106,11 @@ def main() -> None:
         lambda p, k: shares(run.learner.env, run.learner.agents, p, k, args.episodes)))(
         run.learner.policy_params(state), keys))
     env_steps = int(jax.device_get(state.env_steps).reshape(-1)[0])
-    lanes = [{**row, **{k: float(v[i]) for k, v in out.items()}}
+    extra = {args.set[0]: float(args.set[1])} if args.set else {}
+    lanes = [{**row, **extra, **{k: float(v[i]) for k, v in out.items()}}
              for i, row in enumerate(run.rows)]
+    if args.json.exists():  # another program of the same sweep (other values): add its lanes
+        lanes = json.loads(args.json.read_text())["lanes"] + lanes
     args.json.write_text(json.dumps({"env_steps": env_steps, "episodes": args.episodes,
                                      "lanes": lanes}, indent=1))
     print(f"wrote {args.json} ({env_steps:,} env steps)")
