@@ -17,9 +17,50 @@ from typing import Any
 _TRUE, _FALSE = ("1", "true", "yes", "on"), ("0", "false", "no", "off")
 
 
-def setting(default: Any, help: str, choices: tuple[str, ...] | None = None) -> Any:
-    """A dataclass field with its command-line help (and allowed values)."""
-    return dataclasses.field(default=default, metadata={"help": help, "choices": choices})
+def _integer(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+# The bounds a setting may declare: name -> (test, what the error says it must be).
+BOUNDS: dict[str, tuple[Callable[[Any], bool], str]] = {
+    "int>=1": (lambda v: _integer(v) and v >= 1, "an integer >= 1"),
+    "int>=2": (lambda v: _integer(v) and v >= 2, "an integer >= 2"),
+    "4k>=4": (lambda v: _integer(v) and v >= 4 and v % 4 == 0, "a multiple of 4 and >= 4"),
+    ">0": (lambda v: v > 0, "> 0"),
+    ">=0": (lambda v: v >= 0, ">= 0"),
+    "[0,1]": (lambda v: 0 <= v <= 1, "in [0, 1]"),
+    "bool": (lambda v: isinstance(v, bool), "True or False"),
+    "ints>=1": (lambda v: isinstance(v, tuple) and all(_integer(x) and x >= 1 for x in v),
+                "a tuple of integers >= 1 (may be empty)"),
+}
+
+
+def setting(default: Any, help: str, choices: tuple[str, ...] | None = None,
+            bound: str | None = None) -> Any:
+    """A dataclass field with its command-line help, and its allowed values (`choices`) or
+    range (`bound`, a key of BOUNDS) that `check_fields` enforces."""
+    if bound is not None and bound not in BOUNDS:
+        raise KeyError(f"bound {bound!r}: one of {', '.join(BOUNDS)}")
+    return dataclasses.field(default=default, metadata={"help": help, "choices": choices,
+                                                        "bound": bound})
+
+
+def check_fields(obj: Any, prefix: str = "") -> None:
+    """Raise ValueError at the first field of `obj` outside its declared choices or bound,
+    naming it (`prefix` + its name), its value and what is allowed."""
+    for f in dataclasses.fields(obj):
+        value, choices, bound = getattr(obj, f.name), f.metadata.get("choices"), \
+            f.metadata.get("bound")
+        if choices and value not in choices:
+            raise ValueError(f"{prefix}{f.name}={value!r}: allowed {', '.join(choices)}")
+        if bound:
+            ok, what = BOUNDS[bound]
+            try:
+                good = bool(ok(value))
+            except TypeError:  # a value of another type (a string for a number, say)
+                good = False
+            if not good:
+                raise ValueError(f"{prefix}{f.name}={value!r}: must be {what}")
 
 
 def parse_bool(text: str) -> bool:

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from jaxja.config.flags import setting
+from jaxja.config.flags import check_fields, setting
 
 CRITICS = ("action_input", "per_action")
 TARGET_ACTIONS = ("sample", "greedy", "critic_max")
@@ -17,13 +17,13 @@ PREFIX = "maddpg_"  # the flat names of flags, sweep rows and older config files
 
 @dataclasses.dataclass(frozen=True)
 class MaddpgConfig:
-    lr: float = setting(1e-2, "MADDPG learning rate (actors and critics)")
-    buffer_episodes: int = setting(1024, "MADDPG replay size, in episodes")
-    batch_size: int = setting(1024, "MADDPG gradient batch size")
-    train_every: int = setting(100, "env steps per MADDPG gradient step")
+    lr: float = setting(1e-2, "MADDPG learning rate (actors and critics)", bound=">0")
+    buffer_episodes: int = setting(1024, "MADDPG replay size, in episodes", bound="int>=1")
+    batch_size: int = setting(1024, "MADDPG gradient batch size", bound="int>=1")
+    train_every: int = setting(100, "env steps per MADDPG gradient step", bound="int>=1")
     # target = (1 - tau) target + tau online: the paper's 0.99 Polyak
-    tau: float = setting(0.01, "MADDPG Polyak rate of the targets")
-    gumbel_temperature: float = setting(1.0, "MADDPG Gumbel-softmax temperature")
+    tau: float = setting(0.01, "MADDPG Polyak rate of the targets", bound="[0,1]")
+    gumbel_temperature: float = setting(1.0, "MADDPG Gumbel-softmax temperature", bound=">0")
     critic: str = setting("action_input", "MADDPG critics: every agent's action an input "
                           "(openai/maddpg) or a value per own action (per_action)", CRITICS)
     target_actions: str = setting("sample", "MADDPG critic targets' next actions: Gumbel-"
@@ -36,7 +36,7 @@ class MaddpgConfig:
                                "of the actors (openai/maddpg) or epsilon_greedy (their argmax, "
                                "a uniform action with probability maddpg_epsilon)",
                                EXPLORATIONS)
-    epsilon: float = setting(0.1, "MADDPG epsilon of epsilon_greedy exploration")
+    epsilon: float = setting(0.1, "MADDPG epsilon of epsilon_greedy exploration", bound="[0,1]")
     actor_objective: str = setting("gumbel", "MADDPG actors' objective: the critic at a "
                                    "straight-through Gumbel-softmax sample (openai/maddpg) or "
                                    "expected (the policy's mean of the per_action critic's "
@@ -44,22 +44,7 @@ class MaddpgConfig:
 
     def validate(self) -> MaddpgConfig:
         """Raise ValueError naming the setting (maddpg_<field>) and what is allowed."""
-        for name, allowed in (("critic", CRITICS), ("target_actions", TARGET_ACTIONS),
-                              ("exploration", EXPLORATIONS),
-                              ("actor_objective", ACTOR_OBJECTIVES)):
-            if getattr(self, name) not in allowed:
-                raise ValueError(f"{PREFIX}{name}={getattr(self, name)!r}: allowed "
-                                 f"{', '.join(allowed)}")
-        for name in ("buffer_episodes", "batch_size", "train_every"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"{PREFIX}{name}={value!r}: must be an integer >= 1")
-        for name in ("lr", "gumbel_temperature"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{PREFIX}{name}={getattr(self, name)!r}: must be > 0")
-        for name in ("tau", "epsilon"):
-            if not 0 <= getattr(self, name) <= 1:
-                raise ValueError(f"{PREFIX}{name}={getattr(self, name)!r}: must be in [0, 1]")
+        check_fields(self, PREFIX)
         # the options that read a value per own action
         for setting_text, used, why in (
                 ("maddpg_target_actions='critic_max'", self.target_actions == "critic_max",

@@ -8,7 +8,7 @@ import json
 from typing import Any
 
 import jaxja_envs
-from jaxja.config.flags import setting
+from jaxja.config.flags import check_fields, setting
 from jaxja.config.maddpg import MaddpgConfig, split_flat
 from jaxja.config.net import NetConfig
 
@@ -25,37 +25,41 @@ class TrainConfig:
     env: str = setting("Meetup", "any registered env name")
     env_overrides: tuple[tuple[str, Any], ...] = setting((), "env settings, (key, value) pairs")
     method: str = setting("ja", "the learner", METHODS)
-    total_steps: int = setting(200_000, "env steps per seed")
-    num_envs: int = setting(32, "envs stepped in parallel per seed")
-    rollout_len: int = setting(64, "env steps per env in one update")
+    total_steps: int = setting(200_000, "env steps per seed", bound="int>=1")
+    num_envs: int = setting(32, "envs stepped in parallel per seed", bound="int>=1")
+    rollout_len: int = setting(64, "env steps per env in one update", bound="int>=1")
     env_devices: int = setting(1, "devices each seed's envs are split over (PPO, data-"
                                "parallel: every device steps and learns from its share of "
-                               "the envs, gradients averaged)")
+                               "the envs, gradients averaged)", bound="int>=1")
     # PPO
-    num_epochs: int = setting(4, "PPO epochs per update")
-    num_minibatches: int = setting(4, "minibatches of whole sequences per epoch")
-    lr: float = setting(1e-4, "PPO learning rate (Adam)")
-    gamma: float = setting(0.99, "discount")
-    gae_lambda: float = setting(0.95, "GAE lambda")
-    clip_eps: float = setting(0.2, "PPO clip range of the ratio and the value")
-    vf_coef: float = setting(0.5, "value loss coefficient")
-    ent_coef: float = setting(0.01, "entropy bonus coefficient")
-    max_grad_norm: float = setting(0.5, "global gradient norm clip")
+    num_epochs: int = setting(4, "PPO epochs per update", bound="int>=1")
+    num_minibatches: int = setting(4, "minibatches of whole sequences per epoch", bound="int>=1")
+    lr: float = setting(1e-4, "PPO learning rate (Adam)", bound=">0")
+    gamma: float = setting(0.99, "discount", bound="[0,1]")
+    gae_lambda: float = setting(0.95, "GAE lambda", bound="[0,1]")
+    clip_eps: float = setting(0.2, "PPO clip range of the ratio and the value", bound=">0")
+    vf_coef: float = setting(0.5, "value loss coefficient", bound=">=0")
+    ent_coef: float = setting(0.01, "entropy bonus coefficient", bound=">=0")
+    max_grad_norm: float = setting(0.5, "global gradient norm clip", bound=">0")
     # joint-attention bonus
-    beta_max: float = setting(1e-2, "weight of the joint-attention bonus after warm-up")
-    beta_warmup_steps: int = setting(200_000, "env steps of the linear warm-up of beta from 0")
+    beta_max: float = setting(1e-2, "weight of the joint-attention bonus after warm-up",
+                              bound=">=0")
+    beta_warmup_steps: int = setting(200_000, "env steps of the linear warm-up of beta from 0",
+                                     bound=">=0")
     bonus_grad_coef: float = setting(0.0, "weight of the bonus's divergence as a loss through "
                                      "each agent's own attention (not in the paper, whose bonus "
                                      "is a reward only): agent k descends coef * sum_j D(A^k || "
                                      "A^j) against the others' maps as they were in the rollout;"
-                                     " 0: off")
+                                     " 0: off", bound=">=0")
     divergence: str = setting("jsd", "divergence between attention maps", DIVERGENCES)
     aggregation: str = setting("shared", "bonus over agent pairs: shared sum (the paper) or "
                                "per agent (the released code)", AGGREGATIONS)
-    clip_threshold: float = setting(CLIP_THRESHOLD, "threshold of the clipped_jsd divergence")
+    clip_threshold: float = setting(CLIP_THRESHOLD, "threshold of the clipped_jsd divergence",
+                                    bound=">=0")
     # evaluation
-    eval_every: int = setting(20_000, "env steps between greedy evaluations (chunk length)")
-    eval_episodes: int = setting(10, "greedy evaluation episodes per seed")
+    eval_every: int = setting(20_000, "env steps between greedy evaluations (chunk length)",
+                              bound="int>=1")
+    eval_episodes: int = setting(10, "greedy evaluation episodes per seed", bound="int>=1")
     # experts (the paper's section 5.3): frozen agents loaded from another run
     experts: str = setting("", "run directory whose final checkpoint gives frozen expert "
                            "agents ('' for none); they act and attend but never learn")
@@ -88,25 +92,7 @@ class TrainConfig:
     # ----- checks --------------------------------------------------------------------------
     def validate(self) -> TrainConfig:
         """Raise ValueError naming the setting and what is allowed; return self."""
-        for name, allowed in (("method", METHODS), ("divergence", DIVERGENCES),
-                              ("aggregation", AGGREGATIONS)):
-            if getattr(self, name) not in allowed:
-                raise ValueError(f"{name}={getattr(self, name)!r}: allowed {', '.join(allowed)}")
-        for name in ("total_steps", "num_envs", "rollout_len", "env_devices", "num_epochs",
-                     "num_minibatches", "eval_every", "eval_episodes"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"{name}={value!r}: must be an integer >= 1")
-        for name in ("lr", "max_grad_norm", "clip_eps"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name}={getattr(self, name)!r}: must be > 0")
-        for name in ("gamma", "gae_lambda"):
-            if not 0 <= getattr(self, name) <= 1:
-                raise ValueError(f"{name}={getattr(self, name)!r}: must be in [0, 1]")
-        for name in ("vf_coef", "ent_coef", "beta_max", "beta_warmup_steps", "clip_threshold",
-                     "bonus_grad_coef"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"{name}={getattr(self, name)!r}: must be >= 0")
+        check_fields(self)
         self.maddpg.validate()
         if self.method != "maddpg" and self.num_envs % self.num_minibatches:
             raise ValueError(

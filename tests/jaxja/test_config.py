@@ -1,5 +1,7 @@
 """Training configurations: presets, (de)serialisation and clear errors before compiling."""
 
+import re
+
 import pytest
 
 from jaxja.config import PRESETS, TrainConfig, preset
@@ -51,3 +53,36 @@ def test_a_variant_trains_with_its_base_envs_preset_settings():
     # an env with settings of its own keeps them
     assert preset("small", env="TaskList-Experts").total_steps == 1_966_080
     assert not preset("small", env="MultiGrid-StagHunt-v0").net.front_cell  # no base env
+
+
+@pytest.mark.parametrize("field, bad, what", [
+    ("num_envs", 0, "an integer >= 1"), ("num_envs", 2.5, "an integer >= 1"),
+    ("lr", 0.0, "> 0"), ("gamma", 1.5, r"in \[0, 1\]"), ("beta_max", -1.0, ">= 0"),
+    ("lr", "fast", "> 0"), ("method", "sac", "allowed ippo, attention, ja, maddpg")])
+def test_a_setting_outside_its_declared_bound_is_named(field, bad, what):
+    """Each bound is declared with its setting and checked by one function; the error names
+    the setting, its value and what is allowed, for the run, the network and MADDPG alike."""
+    from jaxja.config import TrainConfig
+
+    message = rf"^{field}={re.escape(repr(bad))}: (must be )?{what}$"
+    with pytest.raises(ValueError, match=message):
+        TrainConfig(**{field: bad}).validate()
+
+
+@pytest.mark.parametrize("field, bad, what", [
+    ("basis_depth", 6, "a multiple of 4 and >= 4"), ("num_actions", 1, "an integer >= 2"),
+    ("fc_sizes", (64, 0), r"a tuple of integers >= 1 \(may be empty\)"),
+    ("front_cell", 1, "True or False"), ("image_encoding", "png", "allowed raw, onehot")])
+def test_a_network_setting_outside_its_bound_is_named(field, bad, what):
+    from jaxja.config import NetConfig
+
+    message = rf"^NetConfig\.{field}={re.escape(repr(bad))}: (must be )?{what}$"
+    with pytest.raises(ValueError, match=message):
+        NetConfig(**{field: bad}).validate()
+
+
+def test_every_bound_names_a_known_rule():
+    from jaxja.config.flags import setting
+
+    with pytest.raises(KeyError, match="bound 'positive'"):
+        setting(1, "a setting", bound="positive")
