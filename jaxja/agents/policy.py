@@ -3,7 +3,7 @@ actor-critics of PPO (`Agents`) and MADDPG's feed-forward actors (`FeedForwardAg
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Protocol
 
 import distrax
 import jax
@@ -25,15 +25,35 @@ def one_image(obs: Any) -> tuple[Any, Any]:
     return obs._replace(image=obs.image[0]), axes
 
 
-class Agents:
-    """A agents, each with its own parameters, applied as one batched call."""
+class AgentsLike(Protocol):
+    """What evaluation, pictures and rollouts use of any learner's agents: one step of every
+    agent from an agent-major observation [A, N, ...]."""
 
-    def __init__(self, method: str, net_cfg: Any, num_agents: int):
-        cls = ConvLSTMActorCritic if method == "ippo" else AttentionActorCritic
-        self.model = cls(net_cfg)
+    num_agents: int
+    has_attention: bool
+
+    def initial_carry(self, batch: int) -> Any: ...
+
+    def step(self, params: Any, carry: Any, obs_a: Any, starts: jax.Array) -> tuple:
+        """(carry, logits [A, N, n_actions], maps [A, N, H, W] or None)."""
+
+    def act_greedy(self, params: Any, carry: Any, obs_a: Any, starts: jax.Array) -> tuple:
+        """(carry, actions int32 [A, N], maps [A, N, H, W] or None)."""
+
+
+def greedy(logits: jax.Array) -> jax.Array:
+    return jnp.argmax(logits, -1).astype(jnp.int32)
+
+
+class Agents:
+    """A agents, each with its own parameters, applied as one batched call: attention
+    actor-critics, or (attention=False, independent PPO) conv-LSTM ones."""
+
+    def __init__(self, net_cfg: Any, num_agents: int, attention: bool = True):
+        self.model = (AttentionActorCritic if attention else ConvLSTMActorCritic)(net_cfg)
         self.cfg = net_cfg
         self.num_agents = num_agents
-        self.has_attention = cls is AttentionActorCritic
+        self.has_attention = attention
 
     def init(self, key: jax.Array, obs_a: Any) -> Any:
         """Stacked parameters from an agent-major observation [A, N, ...]."""
@@ -69,11 +89,15 @@ class Agents:
         actions = dist.sample(seed=key)
         return actions, dist.log_prob(actions)
 
+    def step(self, params: Any, carry: Any, obs_a: Any, starts: jax.Array):
+        """One step: (carry, logits [A, N, n_actions], maps [A, N, H, W] or None)."""
+        carry, logits, _, maps = self.apply(params, carry, add_time(obs_a), starts[None])
+        return carry, logits[:, 0], None if maps is None else maps[:, 0]
+
     def act_greedy(self, params: Any, carry: Any, obs_a: Any, starts: jax.Array):
         """One greedy step: (carry, actions int32[A, N], maps [A, N, H, W] or None)."""
-        carry, logits, _, maps = self.apply(params, carry, add_time(obs_a), starts[None])
-        maps = None if maps is None else maps[:, 0]
-        return carry, jnp.argmax(logits[:, 0], -1).astype(jnp.int32), maps
+        carry, logits, maps = self.step(params, carry, obs_a, starts)
+        return carry, greedy(logits), maps
 
 
 class FeedForwardAgents:
@@ -110,7 +134,10 @@ class FeedForwardAgents:
     def initial_carry(self, batch: int) -> tuple:
         return ()
 
+    def step(self, params: Any, carry: Any, obs_a: Any, starts: jax.Array):
+        """obs_a agent-major [A, N, ...] -> ((), logits [A, N, n_actions], None)."""
+        return carry, self.logits_of(params, obs_a), None
+
     def act_greedy(self, params: Any, carry: Any, obs_a: Any, starts: jax.Array):
         """obs_a agent-major [A, N, ...] -> ((), actions int32[A, N], None)."""
-        logits = self.logits_of(params, obs_a)
-        return carry, jnp.argmax(logits, -1).astype(jnp.int32), None
+        return carry, greedy(self.logits_of(params, obs_a)), None

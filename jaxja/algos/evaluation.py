@@ -11,18 +11,10 @@ import jax
 import jax.numpy as jnp
 
 from jaxja.agents import bonus
-from jaxja.agents.io import add_time, agent_major
+from jaxja.agents.io import agent_major
+from jaxja.agents.policy import AgentsLike
 from jaxja.config.train import CLIP_THRESHOLD
 from jaxja_envs.rollout import random_policy, rollout
-
-
-def step_logits(agents: Any, params: Any, carry: Any, obs_a: Any, starts: jax.Array):
-    """One step of the agents' policy: (carry, logits [A, N, n], maps [A, N, H, W] or None).
-    Recurrent agents (`jaxja.agents.policy.Agents`) and MADDPG's feed-forward actors."""
-    if hasattr(agents, "apply"):
-        carry, logits, _, maps = agents.apply(params, carry, add_time(obs_a), starts[None])
-        return carry, logits[:, 0], None if maps is None else maps[:, 0]
-    return carry, agents.logits_of(params, obs_a), None
 
 
 def epsilon_greedy(key: jax.Array, greedy: jax.Array, num_actions: int,
@@ -35,7 +27,7 @@ def epsilon_greedy(key: jax.Array, greedy: jax.Array, num_actions: int,
     return jnp.where(coin, uniform, greedy).astype(jnp.int32)
 
 
-def greedy_policy(agents: Any, params: Any, divergence: str = "jsd",
+def greedy_policy(agents: AgentsLike, params: Any, divergence: str = "jsd",
                   aggregation: str = "shared", clip_threshold: float = CLIP_THRESHOLD,
                   greedy: bool | jax.Array = True, epsilon: float | jax.Array = 0.0):
     """A rollout policy of the agents' argmax actions (epsilon-greedy ones with `epsilon` >
@@ -45,7 +37,7 @@ def greedy_policy(agents: Any, params: Any, divergence: str = "jsd",
     cell [N]."""
 
     def policy(carry, obs, first, key):
-        carry, logits, maps = step_logits(agents, params, carry, agent_major(obs), first)
+        carry, logits, maps = agents.step(params, carry, agent_major(obs), first)
         argmax = epsilon_greedy(key, jnp.argmax(logits, -1), logits.shape[-1], epsilon)
         sampled = jax.random.categorical(key, logits, -1).astype(jnp.int32)
         actions = jnp.where(greedy, argmax, sampled)
@@ -70,7 +62,7 @@ def running_sum(x: jax.Array) -> jax.Array:
 _ATTENTION_MEASURES = ("ja_bonus", "divergence", "shared_top_cell", "attention_entropy")
 
 
-def make_evaluate(env: Any, agents: Any, num_episodes: int, divergence: str = "jsd",
+def make_evaluate(env: Any, agents: AgentsLike, num_episodes: int, divergence: str = "jsd",
                   aggregation: str = "shared", clip_threshold: float = CLIP_THRESHOLD,
                   stochastic: bool = True, epsilon: float = 0.0):
     """evaluate(params, key) -> dict of scalars over `num_episodes` episodes run in parallel.

@@ -307,7 +307,7 @@ def make_ppo(config: TrainConfig, mesh: Any = None, experts: Experts | None = No
     config = config.validate()
     base_env = config.make_env()
     env = training_env(base_env)
-    agents = Agents(config.method, config.net, base_env.num_agents)
+    agents = Agents(config.net, base_env.num_agents, attention=config.method != "ippo")
     tx = ppo_optimizer(config)
     init = functools.partial(init_state, env, agents, tx, config.num_envs)
     # Traced only where needed (experts, the env split): tracing the init costs ~0.5 s.

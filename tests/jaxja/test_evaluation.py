@@ -27,9 +27,9 @@ class PressForward:
         num_agents, n = obs_a.position.shape[:2]
         return carry, jnp.full((num_agents, n), FORWARD, jnp.int32), None
 
-    def logits_of(self, params, obs_a):
+    def step(self, params, carry, obs_a, starts):  # the agents protocol (AgentsLike)
         num_agents, n = obs_a.position.shape[:2]
-        return jnp.zeros((num_agents, n, 7)).at[..., FORWARD].set(1.0)
+        return carry, jnp.zeros((num_agents, n, 7)).at[..., FORWARD].set(1.0), None
 
 
 def test_epsilon_greedy_keeps_the_argmax_or_draws_uniformly():
@@ -73,9 +73,9 @@ def test_the_passes_trace_the_policy_once():
     class Counting(PressForward):
         traces = 0
 
-        def logits_of(self, params, obs_a):
+        def step(self, params, carry, obs_a, starts):
             Counting.traces += 1
-            return super().logits_of(params, obs_a)
+            return super().step(params, carry, obs_a, starts)
 
         def act_greedy(self, params, carry, obs_a, starts):
             Counting.traces += 1
