@@ -52,8 +52,29 @@ def main() -> None:
         write_results(dirs, out / name, setting, command, commit)
         print(f"wrote {out / name}")
     page = ROOT / "docs" / "joint-attention.md"
-    page.write_text(fill_page(page.read_text(), out))
+    page.write_text(fill_locality(fill_page(page.read_text(), out), out))
     print(f"wrote {page}")
+
+
+def fill_locality(text: str, results: pathlib.Path) -> str:
+    """Each `<!-- locality:NAME SETTING -->...<!-- /locality -->` block written anew from
+    results/NAME/locality.json, by attention_locality.py's table."""
+    import json
+    import re
+    import sys
+
+    sys.path.insert(0, str(ROOT / "experiments"))
+    from attention_locality import table
+
+    def block(m: re.Match) -> str:
+        name, setting = m.group(1), m.group(2)
+        data = json.loads((results / name / "locality.json").read_text())
+        lines = [f"**{name}** at {data['env_steps']:,} env steps:", "",
+                 *table(data["lanes"], setting)]
+        return f"<!-- locality:{name} {setting} -->\n" + "\n".join(lines) + "\n<!-- /locality -->"
+
+    return re.sub(r"<!-- locality:([\w.-]+) (\w+) -->.*?<!-- /locality -->", block, text,
+                  flags=re.S)
 
 
 if __name__ == "__main__":
