@@ -253,15 +253,21 @@ def attention(ctx: Context) -> Section:
 
 def mechanism(ctx: Context) -> Section:
     """The bonus's dose-response: one ja program per task, beta_max swept as a traced setting;
-    each beta's training-time JSD against beta 0's, at the end of training and over it."""
+    each beta's training-time JSD against beta 0's, at the end of training and over it. Beside
+    it, the gradient arm (the divergence descended through the attention, no reward bonus)
+    against beta 0: whether the agents can attend jointly at all, and what it does to the
+    task. The verdict is the paper's mechanism's, the reward's."""
     from jaxja.study import dose
 
     lines, signs, words, figures, numbers = [], [], [], [], {}
-    for name in ctx.available("mechanism"):
-        env = MECHANISM_ENVS[name.split("-", 1)[1]]
-        table = dose.dose_table(ctx.rows(name), "beta_max", env, reps=ctx.budget.bootstrap_reps)
+    for task, env in MECHANISM_ENVS.items():
+        name = f"mechanism-{task}"
+        if not ctx.finished(name):
+            continue
+        rows = ctx.rows(name)
+        table = dose.dose_table(rows, "beta_max", env, reps=ctx.budget.bootstrap_reps)
         numbers[env] = table
-        dose.plot_dose(table, ctx.rows(name), ctx.figure(f"{name}.png"))
+        dose.plot_dose(table, rows, ctx.figure(f"{name}.png"))
         figures.append(f"figures/{name}.png")
         held = [e["value"] for e, over in zip(table["divergence"][1:],
                                               table["divergence_over_training"][1:], strict=True)
@@ -272,14 +278,47 @@ def mechanism(ctx: Context) -> Section:
                                    "no beta lowers the JSD below beta 0's at the end and over "
                                    "training"))
         lines += [dose.section(table, name), ""]
+        if ctx.finished(f"{name}-grad"):
+            grad_lines, grad_words = _gradient_arm(ctx, name, env, rows)
+            lines += grad_lines + [""]
+            words.append(grad_words)
     lines += ["The bonus makes attention joint on a task when some beta's training-time JSD "
               "is lower than beta 0's beyond seed noise (P(value > 0) below 0.5) both at the "
               "end of training and averaged over it. The task's own measure at each beta says "
-              "what the bonus costs."]
+              "what the bonus costs. The gradient arm is not the paper's mechanism: it tells "
+              "whether the agents can make their attention joint when a signal reaches it, and "
+              "whether joint attention then helps the task."]
     return _section(ctx, "mechanism", "The mechanism: the bonus makes attention joint (4.2)",
                     "the joint-attention bonus lowers the divergence between the agents' "
                     "attention maps, the more so the larger its weight.", lines,
                     stats.ordered_verdict(signs), "; ".join(words), figures, numbers)
+
+
+def _gradient_arm(ctx: Context, name: str, env: str,
+                  dose_rows: list[dict[str, float]]) -> tuple[list[str], str]:
+    """The gradient arm against beta 0 of the dose program, up to the steps both reached,
+    on the last 3 evaluations: table lines and the verdict's words."""
+    from jaxja.study import dose
+
+    base = [r for r in dose_rows if r["beta_max"] == 0]
+    grad = ctx.rows(f"{name}-grad")
+    upto = min(stats.last_step(base), stats.last_step(grad))
+    coef = ctx.specs[f"{name}-grad"].config.bonus_grad_coef
+    lines = [f"**{name}-grad**: bonus_grad_coef {coef:g} and no reward bonus, against beta 0 "
+             f"above, the last 3 evaluations up to step {upto:,.0f} (IQM [95% CI]; "
+             "P(gradient arm > beta 0) [95% CI]):", "",
+             "| measure | beta 0 | gradient arm | P(gradient arm > beta 0) | result |",
+             "|---|---|---|---|---|"]
+    told = []
+    for key, label in dose.measures(env):
+        if key not in grad[0] or key not in base[0]:
+            continue
+        c = ctx.compare(stats.per_seed(grad, key, upto, 3), stats.per_seed(base, key, upto, 3))
+        lines.append(f"| {label} | {stats.interval(c.iqm_b)} | {stats.interval(c.iqm_a)} | "
+                     f"{stats.interval(c.improvement)} | {c.sign} |")
+        if key in ("divergence", "eval_shared_top_cell") or key == dose.TASK.get(env, ("",))[0]:
+            told.append(f"{label.split(',')[0]} {c.sign}")
+    return lines, f"{env}, gradient arm against beta 0: {', '.join(told)}"
 
 
 def generalisation(ctx: Context) -> Section:

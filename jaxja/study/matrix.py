@@ -39,6 +39,7 @@ class Budget:
     bootstrap_reps: int = 2000  # rliable's resamples per interval
     note: str = ""  # what the report says of the budget itself
     betas: tuple[float, ...] = (0.0, 0.01, 0.1, 1.0)  # the mechanism's dose-response
+    grad_coef: float = 0.1  # the mechanism's gradient arm: bonus_grad_coef, no reward bonus
     claims: tuple[str, ...] = CLAIMS  # the claims this budget answers
     methods: tuple[str, ...] = METHOD_ORDER  # the methods its comparisons train
 
@@ -134,6 +135,10 @@ def run_specs(budget: Budget, seeds: int) -> dict[str, RunSpec]:
         rows = tuple({"seed": s, "beta_max": b} for b in budget.betas for s in range(seeds))
         specs[f"mechanism-{task}"] = RunSpec(f"mechanism-{task}", _config(
             budget, env, "ja", "mechanism"), seeds, rows=rows)
+        # the divergence descended through the attention instead (not the paper's): whether
+        # the agents can attend jointly at all, and what that does to the task
+        add(f"mechanism-{task}-grad", _config(budget, env, "ja", "mechanism", beta_max=0.0,
+                                              bonus_grad_coef=budget.grad_coef))
     if "divergences" in budget.claims:
         for divergence in ("kl", "clipped_jsd"):
             add(f"meetup-ja-{divergence}", _config(budget, "Meetup", "ja", "divergences",
@@ -163,7 +168,7 @@ def claim_runs(claim: str, methods: tuple[str, ...] = METHOD_ORDER) -> tuple[str
         return tuple(f"{claim}-{m}" for m in _methods(claim, methods))
     return {
         "attention": ("meetup-ja", "meetup-attention", "staghunt-ja", "staghunt-attention"),
-        "mechanism": tuple(f"mechanism-{t}" for t in MECHANISM_ENVS),
+        "mechanism": tuple(f"mechanism-{t}{arm}" for t in MECHANISM_ENVS for arm in ("", "-grad")),
         "generalisation": tuple(f"{c}-{m}" for c in BASE_ENVS for m in _methods(c, methods)),
         "experts": ("tasklist-expert", "tasklist-novices-ja", "tasklist-novices-attention",
                     "tasklist-alone-ja"),

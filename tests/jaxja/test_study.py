@@ -293,8 +293,8 @@ def test_the_paper_budgets_estimate_sums_its_matrix():
     flops = sum(s.config.total_steps * s.lanes * (353e6 if s.config.method == "maddpg"
                                                   else 255e6) for s in specs.values())
     text = report._paper_budget()
-    assert "18 runs of 5 seeds (tasklist-expert: 1)" in text  # the mechanism's: 4 betas x 5
-    assert "2.10 billion env steps" in text
+    assert "20 runs of 5 seeds (tasklist-expert: 1)" in text  # the mechanism's: 4 betas x 5
+    assert "2.15 billion env steps" in text
     assert f"{flops / 67e12 / 3600:.1f} hours on one H100" in text
     bench = json.loads((pathlib.Path(__file__).parents[2] / "bench" / "results"
                         / "train_throughput.json").read_text())
@@ -435,11 +435,19 @@ def test_the_mechanism_holds_where_a_beta_lowers_the_jsd_on_every_task(
     from jaxja.study import claims
 
     specs = run_specs(BUDGETS["smoke"], 3)
+    grad = [dict(r, divergence=0.05 + 0.01 * r["seed"], eval_stags_hunted=0.5)
+            for r in _dose_rows(0.6) if r["beta_max"] == 0]
+    for r in grad:
+        del r["beta_max"]
     ctx = claims.Context(tmp_path, BUDGETS["smoke"], specs, _rows={
-        "mechanism-meetup": _dose_rows(meetup_jsd), "mechanism-staghunt": _dose_rows(staghunt_jsd)})
+        "mechanism-meetup": _dose_rows(meetup_jsd), "mechanism-staghunt": _dose_rows(staghunt_jsd),
+        "mechanism-meetup-grad": grad, "mechanism-staghunt-grad": grad})
     ctx.finished = lambda name: True
     section = claims.mechanism(ctx)
-    assert section.verdict == verdict, section.why
+    assert section.verdict == verdict, section.why  # the reward's dose-response alone
+    assert "StagHunt, gradient arm against beta 0: mean pairwise attention JSD <" in section.why
+    assert "stags per greedy episode >" in section.why  # 0.5 against 0.2 on every seed
+    assert "meetings per greedy episode ~" in section.why  # the same on every seed
     assert ("Meetup: lower JSD than beta 0 at the end and over training at beta 1"
             in section.why) == (meetup_jsd < 0.6)
     assert section.figures == ["figures/mechanism-meetup.png", "figures/mechanism-staghunt.png"]
