@@ -74,3 +74,18 @@ def test_the_page_says_what_the_committed_results_hold():
     assert "<!-- dose:" in text
     assert fill_page(text, ROOT / "docs" / "results" / "dose") == text, (
         "docs/joint-attention.md differs from its results: run experiments/dose_results.py")
+
+
+def test_the_pages_locality_tables_are_the_committed_files():
+    """Where each map goes (docs/results/dose/NAME/locality.json), tabled by the script that
+    measured it."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "dose_results", ROOT / "experiments" / "dose_results.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    text = (ROOT / "docs" / "joint-attention.md").read_text()
+    assert text.count("<!-- locality:") == 5
+    assert module.fill_locality(text, ROOT / "docs" / "results" / "dose") == text, (
+        "rewrite them: python experiments/dose_results.py --sweeps DIR")
