@@ -32,7 +32,9 @@ SWEEPS = {
     "grad-staghunt": ("bonus_grad_coef", "9ba7537", {
         "grad-staghunt": f"--env StagHunt {NO_BONUS} --grid bonus_grad_coef=0,0.1 {SHORT}",
         "grad-staghunt-s34": f"--env StagHunt {NO_BONUS} --grid bonus_grad_coef=0,0.1 --seeds 2 "
-                             "--seed 3 --total-steps 245760 --eval-every 40960"}),
+                             "--seed 3 --total-steps 245760 --eval-every 40960",
+        "grad-staghunt-s59": f"--env StagHunt {NO_BONUS} --grid bonus_grad_coef=0,0.1 --seeds 5 "
+                             "--seed 5 --total-steps 245760 --eval-every 40960"}),
     "dose-staghunt": ("beta_max", "9ba7537", {
         "dose-staghunt": f"--env StagHunt --method ja --grid beta_max=0,0.01,0.1,1 {SHORT}"}),
 }
