@@ -27,6 +27,7 @@ import numpy as np
 from machine import machine  # bench/machine.py (scripts run from bench/)
 
 import jaxja_envs
+from jaxja.config.compiler import jit
 from jaxja_envs.overrides import parse_overrides
 
 RESULTS = pathlib.Path(__file__).resolve().parent / "results" / "baselines.json"
@@ -93,7 +94,7 @@ def play(env: Any, probs: np.ndarray, episodes: int, seed: int = 9) -> dict[str,
                                         jax.random.split(k_run, env.max_steps))
         return {k: v.mean() for k, v in total.items()}
 
-    run = jax.jit(jax.vmap(one, in_axes=(0, None)))
+    run = jit(jax.vmap(one, in_axes=(0, None)))
     return {k: np.asarray(v) for k, v in run(jnp.log(probs), jax.random.PRNGKey(seed)).items()}
 
 

@@ -49,6 +49,7 @@ from jaxja.algos.ppo import (
     run_epochs,
     select_envs,
 )
+from jaxja.config.compiler import jit
 
 RESULTS = Path(__file__).parent / "results" / "profile_update.json"
 
@@ -85,15 +86,15 @@ def update_inputs(name: str, method: str) -> UpdateInputs:
     cfg = make_config(name, method, quick=False)
     learner = make_ppo(cfg)
     agents, tenv = learner.agents, training_env(learner.env)
-    state = jax.jit(learner.init)(jax.random.PRNGKey(0))
-    after, traj = jax.jit(functools.partial(collect_trajectory, tenv, agents,
+    state = jit(learner.init)(jax.random.PRNGKey(0))
+    after, traj = jit(functools.partial(collect_trajectory, tenv, agents,
                                             cfg.rollout_len))(state)
-    rewards = jax.jit(functools.partial(add_bonus, cfg))(traj, state.env_steps)
+    rewards = jit(functools.partial(add_bonus, cfg))(traj, state.env_steps)
 
     def bootstrap_gae(st, traj, rewards):
         last = agents.value(st.params, st.carry, add_time(agent_major(st.obs)), st.starts[None])
         return advantages(cfg, traj, rewards, last)
-    adv, targets = jax.jit(bootstrap_gae)(after, traj, rewards.rewards)
+    adv, targets = jit(bootstrap_gae)(after, traj, rewards.rewards)
     data = Batch(carry0=state.carry, obs=traj.obs, starts=traj.starts, actions=traj.actions,
                  log_probs=traj.log_probs, values=traj.values, advantages=adv, targets=targets)
     mb = select_envs(data, jnp.arange(cfg.num_envs // cfg.num_minibatches))
@@ -106,10 +107,10 @@ def profile(name: str, method: str, repeats: int) -> dict:
         name, method)
     env, agents = learner.env, learner.agents
     tx = ppo_optimizer(cfg)
-    collect = jax.jit(functools.partial(collect_trajectory, tenv, agents, cfg.rollout_len))
+    collect = jit(functools.partial(collect_trajectory, tenv, agents, cfg.rollout_len))
     forward = jax.vmap(functools.partial(ppo_loss, agents.model, cfg),
                        in_axes=(0, Batch(0, 0, None, 0, 0, 0, 0, 0)))
-    grads, _ = jax.jit(functools.partial(loss_grads, agents.model, cfg))(state.params, mb)
+    grads, _ = jit(functools.partial(loss_grads, agents.model, cfg))(state.params, mb)
 
     def adam(params, opt_state, grads):
         updates, opt_state = jax.vmap(tx.update)(grads, opt_state, params)
@@ -117,15 +118,15 @@ def profile(name: str, method: str, repeats: int) -> dict:
 
     parts = {
         "rollout": (collect, (state,)),
-        "bonus": (jax.jit(functools.partial(add_bonus, cfg)), (traj, state.env_steps)),
-        "bootstrap + GAE": (jax.jit(bootstrap_gae), (after, traj, rewards.rewards)),
-        "forward (1 minibatch)": (jax.jit(forward), (state.params, mb)),
+        "bonus": (jit(functools.partial(add_bonus, cfg)), (traj, state.env_steps)),
+        "bootstrap + GAE": (jit(bootstrap_gae), (after, traj, rewards.rewards)),
+        "forward (1 minibatch)": (jit(forward), (state.params, mb)),
         "forward + backward (1 minibatch)": (
-            jax.jit(functools.partial(loss_grads, agents.model, cfg)), (state.params, mb)),
-        "Adam (1 step)": (jax.jit(adam), (state.params, state.opt_state, grads)),
-        "epochs": (jax.jit(functools.partial(run_epochs, agents.model, tx, cfg)),
+            jit(functools.partial(loss_grads, agents.model, cfg)), (state.params, mb)),
+        "Adam (1 step)": (jit(adam), (state.params, state.opt_state, grads)),
+        "epochs": (jit(functools.partial(run_epochs, agents.model, tx, cfg)),
                    (state.params, state.opt_state, data, jax.random.PRNGKey(1))),
-        "update": (jax.jit(functools.partial(ppo_update, tenv, agents, tx, cfg)), (state,)),
+        "update": (jit(functools.partial(ppo_update, tenv, agents, tx, cfg)), (state,)),
     }
     seconds = {k: best_of(f, a, repeats) for k, (f, a) in parts.items()}
     steps = cfg.num_epochs * cfg.num_minibatches

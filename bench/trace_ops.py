@@ -36,6 +36,8 @@ from machine import machine  # bench/machine.py (scripts run from bench/)
 from profile_update import best_of, update_inputs
 from train_throughput import CONFIGS, make_config
 
+from jaxja.config.compiler import jit
+
 RESULTS = Path(__file__).parent / "results" / "trace_ops.json"
 SKIP = ("ThunkExecutor", "$", "Slinky", "PjitFunction", "CommonPjRt")
 
@@ -45,7 +47,7 @@ def ppo_step(name: str, method: str):
     from jaxja.algos.ppo import loss_grads
 
     inp = update_inputs(name, method)
-    step = jax.jit(functools.partial(loss_grads, inp.learner.agents.model, inp.cfg))
+    step = jit(functools.partial(loss_grads, inp.learner.agents.model, inp.cfg))
     return step, (inp.state.params, inp.minibatch)
 
 
@@ -57,12 +59,12 @@ def maddpg_step(name: str, _method: str):
     cfg = make_config(name, "maddpg", quick=False)
     learner = maddpg.make_maddpg(cfg)
     nets = maddpg.make_nets(learner.config, learner.agents)
-    collect = jax.jit(functools.partial(maddpg.collect_and_store, nets,
+    collect = jit(functools.partial(maddpg.collect_and_store, nets,
                                         training_env(learner.env), learner.config))
-    state = jax.jit(learner.init)(jax.random.PRNGKey(0))
+    state = jit(learner.init)(jax.random.PRNGKey(0))
     while int(state.buffer.size) < cfg.maddpg.batch_size:
         state, _ = collect(state)
-    step = jax.jit(lambda st, buf, key: maddpg.train_step(nets, learner.config, st, buf, key))
+    step = jit(lambda st, buf, key: maddpg.train_step(nets, learner.config, st, buf, key))
     return step, (state._replace(buffer=None), state.buffer, jax.random.PRNGKey(1))
 
 

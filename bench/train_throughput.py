@@ -10,7 +10,7 @@ num_epochs x num_minibatches gradient steps; for maddpg a rollout plus its gradi
 Each (config, method) runs in its own subprocess (the script re-invokes itself with --worker), so
 the peak RSS (getrusage ru_maxrss) is that configuration's alone. In the subprocess:
 
-* compile: `jax.jit(update).lower(state).compile()`, timed apart;
+* compile: `jit(update).lower(state).compile()`, timed apart;
 * speed: one untimed call, then the best of --repeats calls (each fed the previous state);
   agent-steps/s = num_envs * rollout_len * num_agents / best seconds;
 * the matmul ceiling in the same process: a jitted 1024x1024x1024 fp32 matmul, best of 5 taken
@@ -27,7 +27,7 @@ the peak RSS (getrusage ru_maxrss) is that configuration's alone. In the subproc
   at the benchmark's rollout_len). GFLOP/s = flops / measured update seconds, where the
   measured update is the normal compiled one (with scans).
 * for ja on the small config, also 1 vs --seeds seeds in one program
-  (`jax.jit(jax.vmap(update))` over states from `jax.vmap(learner.init)`), timed alternately in
+  (`jit(jax.vmap(update))` over states from `jax.vmap(learner.init)`), timed alternately in
   the same process, and the ratio time(seeds) / time(1).
 
 MADDPG is timed through `chunk` with updates_per_chunk = 4
@@ -60,6 +60,7 @@ from machine import machine  # bench/machine.py (scripts run from bench/)
 
 from jaxja.algos.env_split import ENV_AXIS, run_mesh, split_envs
 from jaxja.config import PRESETS, preset
+from jaxja.config.compiler import jit
 
 DEFAULT_JSON = Path(__file__).resolve().parent / "results" / "train_throughput.json"
 METHODS = ("ippo", "attention", "ja", "maddpg")
@@ -122,7 +123,7 @@ def matmul_gflops(repeats: int = 5) -> float:
     ka, kb = jax.random.split(jax.random.PRNGKey(1))
     a = jax.random.normal(ka, (n, n), jnp.float32)
     b = jax.random.normal(kb, (n, n), jnp.float32)
-    f = jax.jit(jnp.matmul).lower(a, b).compile()
+    f = jit(jnp.matmul).lower(a, b).compile()
     block(f(a, b))
     best = float("inf")
     for _ in range(repeats):
@@ -146,7 +147,7 @@ def make_config(name: str, method: str, quick: bool):
 
 def compile_timed(fn, *args, **jit_kw) -> tuple[Any, float, float]:
     t0 = time.perf_counter()
-    lowered = jax.jit(fn, **jit_kw).lower(*args)
+    lowered = jit(fn, **jit_kw).lower(*args)
     t1 = time.perf_counter()
     compiled = lowered.compile()
     t2 = time.perf_counter()
@@ -192,10 +193,10 @@ def ppo_flops(cfg) -> dict:
     # One rollout step: the rollout with rollout_len=1.
     one, _, one_rollout, _ = ppo_pieces(cfg.replace(rollout_len=1, eval_every=N))
     st = jax.eval_shape(one.init, key)
-    step = flops_of(jax.jit(one_rollout).lower(st).compile())
+    step = flops_of(jit(one_rollout).lower(st).compile())
     # The time-out branch: the value net on [A, 1, N] (counted by XLA on every step).
     obs1 = jax.eval_shape(lambda o: add_time(agent_major(o)), st.obs)  # [A, 1, N, ...]
-    fv = flops_of(jax.jit(one.agents.value).lower(
+    fv = flops_of(jit(one.agents.value).lower(
         st.params, st.carry, obs1, jax.ShapeDtypeStruct((1, N), jnp.bool_)).compile())
     max_steps = one.env.max_steps
     rollout = T * (step - fv) + T / max_steps * fv + fv  # + the bootstrap value, once
@@ -211,7 +212,7 @@ def ppo_flops(cfg) -> dict:
     batch = Batch(carry0=carry, obs=obs, starts=jax.ShapeDtypeStruct((T, mb), jnp.bool_),
                   actions=jax.ShapeDtypeStruct((A, T, mb), jnp.int32), log_probs=f32,
                   values=f32, advantages=f32, targets=f32)
-    grad = flops_of(jax.jit(un_grad).lower(ust.params, batch).compile())
+    grad = flops_of(jit(un_grad).lower(ust.params, batch).compile())
     return {"flops_per_update": rollout + E * M * grad, "rollout_step_flops": step,
             "final_value_flops": fv, "grad_flops": grad, "rollout_flops": rollout,
             "grad_steps_per_update": E * M, "flops_method": FLOPS_METHOD}
@@ -231,11 +232,11 @@ def maddpg_flops(cfg) -> dict:
         c = maddpg_chunk_config(cfg.replace(num_envs=n, rollout_len=1), 1)
         learner = make_maddpg(c)
         st = jax.eval_shape(learner.init, key)
-        return flops_of(jax.jit(learner.chunk).lower(st).compile()), learner, st
+        return flops_of(jit(learner.chunk).lower(st).compile()), learner, st
 
     f1, learner, st = chunk_flops(N)
     f2, _, _ = chunk_flops(2 * N)
-    ev = flops_of(jax.jit(learner.evaluate).lower(
+    ev = flops_of(jit(learner.evaluate).lower(
         learner.policy_params(st), jax.ShapeDtypeStruct(key.shape, key.dtype)).compile())
     step = f2 - f1
     grad = f1 - step - ev
@@ -315,7 +316,7 @@ def work_maddpg(name: str, quick: bool, repeats: int) -> dict:
         state = block(compiled(state)[0])
     _, _, times = time_calls(lambda s: compiled(s)[0], state, repeats)
     params = learner.policy_params(state)
-    ev = jax.jit(learner.evaluate).lower(params, key).compile()
+    ev = jit(learner.evaluate).lower(params, key).compile()
     block(ev(params, key))
     ev_times = []
     for _ in range(repeats):

@@ -28,6 +28,7 @@ import jax.numpy as jnp
 
 from jaxja.agents import bonus
 from jaxja.agents.io import agent_major
+from jaxja.config.compiler import jit
 from jaxja.run.finished import load_run
 from jaxja_envs.rollout import rollout
 
@@ -102,7 +103,7 @@ def main() -> None:
     shutil.copytree(args.run, copy, ignore=shutil.ignore_patterns(".lock"))
     run, state = load_run(copy)
     keys = jax.vmap(jax.random.PRNGKey)(jnp.arange(run.num_seeds) + 77)
-    out = jax.device_get(jax.jit(jax.vmap(
+    out = jax.device_get(jit(jax.vmap(
         lambda p, k: shares(run.learner.env, run.learner.agents, p, k, args.episodes)))(
         run.learner.policy_params(state), keys))
     env_steps = int(jax.device_get(state.env_steps).reshape(-1)[0])

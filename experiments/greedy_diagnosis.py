@@ -21,6 +21,7 @@ import numpy as np
 from jaxja.agents.io import add_time, agent_major
 from jaxja.algos.ppo import make_ppo
 from jaxja.config import preset
+from jaxja.config.compiler import jit
 from jaxja_envs import constants as C
 
 
@@ -117,8 +118,8 @@ def main() -> None:
     cfg = preset("small", env=args.env, method=args.method, total_steps=args.steps,
                  num_envs=32, rollout_len=32, num_minibatches=2, eval_every=16_384, lr=1e-3)
     learner = make_ppo(cfg)
-    state = jax.jit(learner.init)(jax.random.PRNGKey(0))
-    chunk = jax.jit(learner.chunk)
+    state = jit(learner.init)(jax.random.PRNGKey(0))
+    chunk = jit(learner.chunk)
     curve = []
     for _ in range(cfg.num_chunks):
         state, m = chunk(state)

@@ -22,6 +22,7 @@ import numpy as np
 from jaxja.agents.feedforward import CentralCritic
 from jaxja.agents.io import agent_major
 from jaxja.agents.networks import scalar_inputs
+from jaxja.config.compiler import jit
 from jaxja.run.finished import load_run, seed_params
 
 ARROWS = ">v<^"
@@ -48,7 +49,7 @@ def play(run_dir: str, seed: int, episodes: int, key: int = 123):
 
     carry = (obs, st, jnp.ones((episodes,), bool), agents.initial_carry(episodes))
     keys = jax.random.split(jax.random.key(key + 1), env.max_steps)
-    (last_obs, _, _, _), out = jax.jit(lambda c: jax.lax.scan(step, c, keys))(carry)
+    (last_obs, _, _, _), out = jit(lambda c: jax.lax.scan(step, c, keys))(carry)
     critic = jax.tree.map(lambda x: x[seed], state.critic_params)
     q = critic_values(agents, critic, params, last_obs, run.config)
     return (env, [np.asarray(x) for x in out], np.asarray(st.env.landmark_pos), q,

@@ -19,6 +19,8 @@ import pathlib
 
 import numpy as np
 
+from jaxja.config.compiler import jit
+
 KEYS = ("eval_meetings", "eval_length", "eval_return", "eval_stoch_meetings",
         "eval_stoch_length", "eval_stoch_return", "train_return", "entropy")
 
@@ -57,7 +59,7 @@ def baselines(args) -> dict:
 
     env = jaxja_envs.make(args.env, **parse_overrides(args.env_arg))
     out = {"env": args.env, "env_args": args.env_arg, "episodes": args.episodes}
-    jitted = jax.jit(image_blind_stats, static_argnums=(0, 3))
+    jitted = jit(image_blind_stats, static_argnums=(0, 3))
 
     def run(*a):
         return {k: round(float(v), 4) for k, v in jitted(*a).items()}

@@ -16,14 +16,17 @@ The environments live in the stand-alone package `jaxja_envs`.
 from typing import Any
 
 from jaxja.config import PRESETS, NetConfig, TrainConfig, preset
+from jaxja.config.compiler import COMPILER_OPTIONS, jit
 
-__all__ = ["PRESETS", "NetConfig", "TrainConfig", "make_train", "preset"]
+__all__ = ["COMPILER_OPTIONS", "PRESETS", "NetConfig", "TrainConfig", "jit", "make_train",
+           "preset"]
 __version__ = "0.1.0"
 
 
 def make_train(config: TrainConfig) -> Any:
     """`train(key) -> (final state, metrics stacked over evaluation points)`: a whole run as
-    one pure, compiled-as-one-program function; `jax.jit(jax.vmap(train))(keys)` runs seeds.
+    one pure, compiled-as-one-program function; `jaxja.jit(jax.vmap(train))(keys)` runs seeds
+    (`jax.jit` with jaxja's compiler options, `jaxja.config.compiler`).
     The experts of `config.experts` (a finished run) are loaded here.
     """
     from jaxja.algos.train import make_train as _make_train

@@ -5,18 +5,14 @@
     obs, state = env.reset(jax.random.key(0))
     obs, state, reward, done, info = env.step(key, state, actions)
 """
-# ruff: noqa: I001  (the XLA flags module must be imported first)
-
-from jaxja_envs import _xla_flags  # noqa: F401  (first: XLA flags before any computation)
-from jaxja_envs import constants
+from jaxja_envs import constants, spaces
+from jaxja_envs.adapters import gymnasium_env, jaxmarl_env, pettingzoo_env
 from jaxja_envs.engine import MultiGridEnv
 from jaxja_envs.envs import ColorGather, Empty, Meetup, StagHunt, TaskList
 from jaxja_envs.layout import from_ascii
 from jaxja_envs.registry import make, register, registered
 from jaxja_envs.types import EnvState, Observation
 from jaxja_envs.wrappers import AutoReset, EpisodeStats
-from jaxja_envs import spaces
-from jaxja_envs.adapters import gymnasium_env, jaxmarl_env, pettingzoo_env
 
 __all__ = ["AutoReset", "ColorGather", "Empty", "EnvState", "EpisodeStats", "Meetup",
            "MultiGridEnv", "Observation", "StagHunt", "TaskList", "constants", "from_ascii",

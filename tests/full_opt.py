@@ -6,6 +6,8 @@ import os
 
 import jax
 
+from jaxja.config.compiler import COMPILER_OPTIONS
+
 OLDER_EMITTERS = "--xla_cpu_use_fusion_emitters=false"  # the suite's, beside -O0 (conftest)
 FULL_OPT = {"xla_backend_optimization_level": 2}  # XLA's default
 
@@ -14,4 +16,5 @@ def compiled(fn, *args):
     """`jax.jit(fn)` compiled for `args` at XLA's full optimisation (whatever XLA_FLAGS say)."""
     emitters = ({"xla_cpu_use_fusion_emitters": True}
                 if OLDER_EMITTERS in os.environ.get("XLA_FLAGS", "") else {})
-    return jax.jit(fn).lower(*args).compile(compiler_options=FULL_OPT | emitters)
+    return jax.jit(fn).lower(*args).compile(
+        compiler_options=COMPILER_OPTIONS | FULL_OPT | emitters)

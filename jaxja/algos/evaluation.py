@@ -13,6 +13,7 @@ import jax.numpy as jnp
 from jaxja.agents import bonus
 from jaxja.agents.io import agent_major
 from jaxja.agents.policy import AgentsLike
+from jaxja.config.compiler import jit
 from jaxja.config.train import CLIP_THRESHOLD
 from jaxja_envs.rollout import random_policy, rollout
 
@@ -134,5 +135,5 @@ def random_policy_return(env: Any, key: jax.Array, num_episodes: int = 64) -> ja
 def random_return(env: Any, seed: int = 0, num_episodes: int = 64) -> float:
     """`random_policy_return` compiled and run once, from PRNGKey(seed): the dashed line of
     the runs' curves and of the study's figures."""
-    return float(jax.jit(random_policy_return, static_argnums=(0, 2))(
+    return float(jit(random_policy_return, static_argnums=(0, 2))(
         env, jax.random.PRNGKey(seed), num_episodes))

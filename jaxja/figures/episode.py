@@ -10,6 +10,7 @@ import jax
 import numpy as np
 
 from jaxja.agents.io import agent_major
+from jaxja.config.compiler import jit
 from jaxja.figures.attention import attention_figure
 from jaxja_envs.render import overlay_heatmaps, render_image, write_gif
 from jaxja_envs.rollout import rollout
@@ -24,7 +25,7 @@ def greedy_episode(env: Any, agents: Any, params: Any, key: jax.Array, steps: in
         carry, actions, maps = agents.act_greedy(params, carry, agent_major(obs), first)
         return carry, actions.T, (obs.image[0, 0], maps[:, 0])
 
-    @jax.jit
+    @jit
     def run(key):
         _, traj = rollout(env, policy, key, steps, 1, agents.initial_carry(1))
         images, maps = traj.out  # [T, H, W, 3], [T, A, H, W] of the one env

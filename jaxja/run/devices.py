@@ -10,9 +10,19 @@ import jax
 from jax.sharding import NamedSharding, PartitionSpec
 
 from jaxja.algos.env_split import run_mesh
-from jaxja_envs._xla_flags import backend_started
 
 MAX_HOST_DEVICES = 8
+
+
+def backend_started(default: bool) -> bool:
+    """Whether a JAX backend has started (after that, flags and device counts are fixed);
+    `default` when JAX's private registry of backends moves."""
+    try:
+        from jax._src import xla_bridge
+
+        return bool(xla_bridge._backends)
+    except Exception:
+        return default
 
 
 def host_devices_for(num_seeds: int, devices: int | None = None, env_devices: int = 1) -> int:

@@ -13,6 +13,7 @@ import jaxja_envs
 from jaxja.algos.evaluation import make_evaluate
 from jaxja.algos.learner import Learner
 from jaxja.config import TrainConfig
+from jaxja.config.compiler import jit
 from jaxja.run import rundir
 from jaxja.run.checkpoints import Checkpoints
 from jaxja.run.devices import seed_devices, seed_sharding
@@ -96,7 +97,7 @@ def evaluate_run(run_dir: str | pathlib.Path, env_name: str | None = None, episo
                              cfg.aggregation, cfg.clip_threshold, epsilon=epsilon)
     params = run.learner.policy_params(state)
     keys = jax.vmap(jax.random.PRNGKey)(10_000 + np.arange(run.num_seeds))
-    out = jax.device_get(jax.jit(jax.vmap(evaluate))(params, keys))
+    out = jax.device_get(jit(jax.vmap(evaluate))(params, keys))
     per_seed = {k: np.asarray(v).tolist() for k, v in out.items()}
     with warnings.catch_warnings():  # all-NaN metrics (no attention) stay NaN, quietly
         warnings.simplefilter("ignore", RuntimeWarning)

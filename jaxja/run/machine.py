@@ -14,6 +14,8 @@ import jax
 import jaxlib
 import numpy as np
 
+from jaxja.config import compiler
+
 MACHINES = "machines.jsonl"
 
 
@@ -55,6 +57,7 @@ def record_machine(run_dir: pathlib.Path, first_chunk: int,
             "cpu": m["cpu"], "cores": m["nproc"], "device": m["device"],
             "devices": m["num_devices"], "jax": m["jax"],
             "xla_flags": os.environ.get("XLA_FLAGS", ""),
+            "compiler_options": compiler.COMPILER_OPTIONS,
             **({"memory_bytes": memory_bytes} if memory_bytes is not None else {})}
     with open(run_dir / MACHINES, "a") as fh:
         fh.write(json.dumps(line) + "\n")

@@ -18,6 +18,7 @@ import jax
 
 from jaxja.algos.methods import make_learner
 from jaxja.config import TrainConfig
+from jaxja.config.compiler import jit
 
 CACHED = 4  # programs kept per process: each holds its compiled executables
 
@@ -43,8 +44,8 @@ def clear() -> None:
 def _build(build: Any, config: TrainConfig, sharding: Any, experts: Any = None) -> Programs:
     learner = build(config, sharding.mesh, experts)
     return Programs(learner,
-                    jax.jit(jax.vmap(learner.init), out_shardings=sharding),
-                    jax.jit(jax.vmap(learner.chunk), in_shardings=sharding,
+                    jit(jax.vmap(learner.init), out_shardings=sharding),
+                    jit(jax.vmap(learner.chunk), in_shardings=sharding,
                             out_shardings=sharding))
 
 

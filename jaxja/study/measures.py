@@ -17,6 +17,7 @@ import jaxja_envs
 from jaxja.agents import bonus
 from jaxja.agents.io import agent_major
 from jaxja.config import TrainConfig
+from jaxja.config.compiler import jit
 from jaxja_envs.rollout import rollout
 
 
@@ -84,7 +85,7 @@ def mutual_attention(run_path: pathlib.Path, episodes: int) -> dict[str, list[fl
         return (shared * alive).sum() / steps, (jsd * alive).sum() / steps
 
     keys = jax.vmap(jax.random.PRNGKey)(20_000 + np.arange(run.num_seeds))
-    shared, jsd = jax.device_get(jax.jit(jax.vmap(measure))(params, keys))
+    shared, jsd = jax.device_get(jit(jax.vmap(measure))(params, keys))
     return {"shared_top_cell": np.asarray(shared).tolist(), "jsd": np.asarray(jsd).tolist()}
 
 
@@ -100,9 +101,9 @@ def update_costs(configs: dict[str, TrainConfig], repeats: int) -> dict[str, dic
     times: dict[str, list[float]] = {name: [] for name in configs}
     for name, config in configs.items():
         learner = make_learner(config)
-        update = jax.jit(lambda s, lr=learner, c=config: ppo_update(
+        update = jit(lambda s, lr=learner, c=config: ppo_update(
             training_env(lr.env), lr.agents, ppo_optimizer(c), c, s)[0])
-        states[name] = jax.jit(learner.init)(jax.random.PRNGKey(0))
+        states[name] = jit(learner.init)(jax.random.PRNGKey(0))
         programs[name] = update.lower(states[name]).compile()
         cost = programs[name].cost_analysis()
         flops[name] = float((cost[0] if isinstance(cost, list) else cost).get("flops", np.nan))

@@ -84,7 +84,7 @@ def test_the_bonus_gradient_makes_attention_joint():
     def final_divergence(coef: float) -> float:
         cfg = preset("tiny", env="Meetup", method="ja", total_steps=1024, eval_every=512,
                      bonus_grad_coef=coef)
-        _, metrics = jax.jit(jaxja.make_train(cfg))(jax.random.PRNGKey(0))
+        _, metrics = jaxja.jit(jaxja.make_train(cfg))(jax.random.PRNGKey(0))
         return float(metrics["divergence"][-1])
 
     off, on = final_divergence(0.0), final_divergence(1.0)

@@ -11,6 +11,7 @@ HANG = textwrap.dedent("""
     import jax
     from jaxja.config import preset
     from jaxja.algos.learner import training_env
+    import jaxja
     from jaxja.algos.ppo import collect_trajectory, make_ppo
     cfg = preset("small", env="Meetup", method="ippo", env_overrides=(("size", 6),
                  ("num_agents", 2)), num_envs=32, rollout_len=32, eval_every=8192,
@@ -19,7 +20,7 @@ HANG = textwrap.dedent("""
     state = jax.jit(learner.init)(jax.random.PRNGKey(0))
     env = training_env(learner.env)
     rollout = lambda s: collect_trajectory(env, learner.agents, cfg.rollout_len, s)
-    jax.block_until_ready(jax.jit(rollout)(state))
+    jax.block_until_ready(jaxja.jit(rollout)(state))
     print("finished")
 """)
 
@@ -27,10 +28,12 @@ HANG = textwrap.dedent("""
 @pytest.mark.slow
 def test_regression_two_agent_rollout_hung_on_xla_cpu():
     """XLA:CPU's concurrency-optimized scheduler deadlocked this program (every thread idle,
-    forever); jaxja_envs turns the scheduler off at import. Run in a subprocess so a hang
-    fails the test instead of stalling the suite."""
+    forever); jaxja compiles its programs with the scheduler off (`jaxja.jit`). Run in a
+    subprocess without the suite's XLA flags, so a hang fails the test instead of stalling
+    the suite."""
+    env = {**os.environ, "XLA_FLAGS": ""}
     out = subprocess.run([sys.executable, "-c", HANG], capture_output=True, text=True,
-                         timeout=400)
+                         timeout=400, env=env)
     assert out.returncode == 0, out.stderr[-2000:]
     assert "finished" in out.stdout
 
@@ -49,19 +52,30 @@ def test_regression_a_run_stopped_before_its_first_chunk_said_it_held_chunks_0_t
     assert "holds chunks 0..2 of 12;" in str(Run._interrupted(run, stop, 3, False))
 
 
-def test_regression_a_stray_token_in_xla_flags_hid_the_scheduler_flag(monkeypatch):
-    """XLA stops reading XLA_FLAGS at a token it cannot parse: appended after a user's
-    `... intra_op_parallelism_threads=1`, the flag that keeps XLA:CPU from deadlocking was
-    never read. It goes first now."""
-    from jaxja_envs import _xla_flags
+def test_regression_importing_jaxja_wrote_xla_flags():
+    """`import jaxja_envs` wrote the scheduler flag into XLA_FLAGS, changing how JAX compiled
+    everything else in the process. Now each of jaxja's programs carries the option itself."""
+    code = ("import os, jaxja, jaxja_envs, jaxja.run.runner, jaxja.cli; "
+            "print(repr(os.environ.get('XLA_FLAGS')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={k: v for k, v in os.environ.items() if k != "XLA_FLAGS"})
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip() == "None"
 
-    monkeypatch.setenv("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false "
-                                    "intra_op_parallelism_threads=1")
-    monkeypatch.setattr(_xla_flags, "backend_started", lambda default: False)
-    _xla_flags.apply()
-    flags = os.environ["XLA_FLAGS"].split()
-    assert flags[:len(_xla_flags.FLAGS)] == list(_xla_flags.FLAGS)
-    assert flags[-1] == "intra_op_parallelism_threads=1"
+
+def test_jaxjas_compiler_options_are_options_xla_knows():
+    """XLA rejects an option it does not know, so compiling with jaxja's proves the
+    scheduler option is read (a misspelt one raises)."""
+    import jax
+    import jax.numpy as jnp
+
+    import jaxja
+
+    assert jaxja.COMPILER_OPTIONS == {"xla_cpu_enable_concurrency_optimized_scheduler": False}
+    assert float(jaxja.jit(jnp.sum)(jnp.ones(3))) == 3.0
+    with pytest.raises(Exception, match="No such compile option"):
+        jax.jit(jnp.sum, compiler_options={"xla_cpu_enable_concurrency_optimised_scheduler":
+                                           False}).lower(jnp.ones(3)).compile()
 
 
 @pytest.mark.parametrize("kind", ["run", "sweep"])
@@ -88,3 +102,23 @@ def test_regression_a_resume_without_devices_changed_the_layout_it_was_started_w
                                               env_devices=None, devices=devices)
     assert layout(args(None)) == (4, 1, 1)
     assert layout(args(2)) == (4, 1, 2)
+
+
+def test_the_runners_programs_compile_with_jaxjas_options(monkeypatch):
+    """The runner's init and chunk go through `jaxja.jit`: an option XLA rejects, put in
+    jaxja's options, makes their compile fail."""
+    import jax
+    import numpy as np
+
+    from jaxja.config import compiler, preset
+    from jaxja.run import programs
+    from jaxja.run.devices import seed_sharding
+
+    monkeypatch.setitem(compiler.COMPILER_OPTIONS, "xla_not_an_option", True)
+    programs.clear()
+    config = preset("tiny", env="Meetup", method="ippo", num_envs=4, eval_every=32,
+                    total_steps=32)
+    p = programs.programs(config, seed_sharding(1, 1))
+    with pytest.raises(Exception, match="No such compile option"):
+        p.init.lower(jax.vmap(jax.random.PRNGKey)(np.arange(1))).compile()
+    programs.clear()
