@@ -36,6 +36,7 @@ from machine import machine  # bench/machine.py (scripts run from bench/)
 from train_throughput import CONFIGS, make_config, matmul_gflops
 
 from jaxja.agents.io import add_time, agent_major
+from jaxja.algos.hparams import settings
 from jaxja.algos.ppo import (
     Batch,
     add_bonus,
@@ -89,11 +90,11 @@ def update_inputs(name: str, method: str) -> UpdateInputs:
     state = jit(learner.init)(jax.random.PRNGKey(0))
     after, traj = jit(functools.partial(collect_trajectory, tenv, agents,
                                             cfg.rollout_len))(state)
-    rewards = jit(functools.partial(add_bonus, cfg))(traj, state.env_steps)
+    rewards = jit(functools.partial(add_bonus, cfg, settings(cfg)))(traj, state.env_steps)
 
     def bootstrap_gae(st, traj, rewards):
         last = agents.value(st.params, st.carry, add_time(agent_major(st.obs)), st.starts[None])
-        return advantages(cfg, traj, rewards, last)
+        return advantages(settings(cfg), traj, rewards, last)
     adv, targets = jit(bootstrap_gae)(after, traj, rewards.rewards)
     data = Batch(carry0=state.carry, obs=traj.obs, starts=traj.starts, actions=traj.actions,
                  log_probs=traj.log_probs, values=traj.values, advantages=adv, targets=targets)
@@ -106,11 +107,12 @@ def profile(name: str, method: str, repeats: int) -> dict:
     cfg, learner, tenv, state, after, traj, rewards, data, mb, bootstrap_gae = update_inputs(
         name, method)
     env, agents = learner.env, learner.agents
-    tx = ppo_optimizer(cfg)
+    hs = settings(cfg)
+    tx = ppo_optimizer(hs)
     collect = jit(functools.partial(collect_trajectory, tenv, agents, cfg.rollout_len))
-    forward = jax.vmap(functools.partial(ppo_loss, agents.model, cfg),
+    forward = jax.vmap(functools.partial(ppo_loss, agents.model, cfg, hs),
                        in_axes=(0, Batch(0, 0, None, 0, 0, 0, 0, 0)))
-    grads, _ = jit(functools.partial(loss_grads, agents.model, cfg))(state.params, mb)
+    grads, _ = jit(functools.partial(loss_grads, agents.model, cfg, hs))(state.params, mb)
 
     def adam(params, opt_state, grads):
         updates, opt_state = jax.vmap(tx.update)(grads, opt_state, params)

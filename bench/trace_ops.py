@@ -44,21 +44,23 @@ SKIP = ("ThunkExecutor", "$", "Slinky", "PjitFunction", "CommonPjRt")
 
 def ppo_step(name: str, method: str):
     """(jitted loss_grads, its arguments)."""
+    from jaxja.algos.hparams import settings
     from jaxja.algos.ppo import loss_grads
 
     inp = update_inputs(name, method)
-    step = jit(functools.partial(loss_grads, inp.learner.agents.model, inp.cfg))
+    step = jit(functools.partial(loss_grads, inp.learner.agents.model, inp.cfg, settings(inp.cfg)))
     return step, (inp.state.params, inp.minibatch)
 
 
 def maddpg_step(name: str, _method: str):
     """(jitted train_step on a filled buffer, its arguments)."""
     from jaxja.algos import maddpg
+    from jaxja.algos.hparams import settings
     from jaxja.algos.learner import training_env
 
     cfg = make_config(name, "maddpg", quick=False)
     learner = maddpg.make_maddpg(cfg)
-    nets = maddpg.make_nets(learner.config, learner.agents)
+    nets = maddpg.make_nets(learner.config, learner.agents, settings(learner.config))
     collect = jit(functools.partial(maddpg.collect_and_store, nets,
                                         training_env(learner.env), learner.config))
     state = jit(learner.init)(jax.random.PRNGKey(0))

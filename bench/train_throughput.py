@@ -172,15 +172,17 @@ def ppo_pieces(cfg, axis=None):
     """(learner, update(state) -> (state, metrics), rollout(state), grad(params, batch)): the
     module-level functions of jaxja/algos/ppo.py wired as make_ppo wires them (`axis`: the update
     of one device's envs, `jaxja.algos.env_split`)."""
+    from jaxja.algos.hparams import settings
     from jaxja.algos.learner import training_env
     from jaxja.algos.ppo import collect_trajectory, loss_grads, make_ppo, ppo_optimizer, ppo_update
 
     learner = make_ppo(cfg)
     env, agents, cfg = training_env(learner.env), learner.agents, learner.config
-    tx = ppo_optimizer(cfg)
-    return (learner, lambda s: ppo_update(env, agents, tx, cfg, s, axis=axis),
+    hs = settings(cfg)
+    tx = ppo_optimizer(hs)
+    return (learner, lambda s: ppo_update(env, agents, tx, cfg, hs, s, axis=axis),
             lambda s: collect_trajectory(env, agents, cfg.rollout_len, s),
-            lambda params, batch: loss_grads(agents.model, cfg, params, batch))
+            lambda params, batch: loss_grads(agents.model, cfg, hs, params, batch))
 
 
 def ppo_flops(cfg) -> dict:

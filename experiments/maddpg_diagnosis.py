@@ -60,14 +60,13 @@ def critic_values(agents, critic_params, actor_params, obs, config):
     """Q_i(s, a_i = each action, the others' greedy actions) [A, n_actions, N], and the
     greedy actions [A, N], on observations [N, A, ...], by the critics of TrainConfig `config`."""
     cfg = agents.cfg
-    critic = CentralCritic(config.net, per_action=config.maddpg.critic == "per_action")
+    critic = CentralCritic(config.net)
     _, greedy, _ = agents.act_greedy(actor_params, (), agent_major(obs), None)  # [A, N]
     scal = scalar_inputs(obs, cfg)
 
     def q(i, params, action):
         acts = jax.nn.one_hot(greedy.T.at[:, i].set(action), cfg.num_actions)
-        return critic.apply(params, obs.image[:, 0], scal, acts, obs.position, obs.direction,
-                            i)
+        return critic.apply(params, obs.image[:, 0], scal, acts, obs.position, obs.direction)
 
     per_action = jax.vmap(q, in_axes=(None, None, 0))
     values = jax.vmap(per_action, in_axes=(0, 0, None))(

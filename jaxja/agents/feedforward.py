@@ -67,17 +67,13 @@ class CentralCritic(nn.Module):
     through the flattened image)."""
 
     cfg: NetConfig
-    # False: every agent's action is an input, one value out (openai/maddpg). True: the other
-    # agents' actions are inputs and the head gives a value for each of `agent`'s own actions,
-    # Q = sum_k a_agent[k] q_k (linear in the agent's action vector, so a relaxed action gets
-    # the exact gradient q): the own action's effect is an output, not an interaction to learn.
-    per_action: bool = False
 
     @nn.compact
     def __call__(self, image: jax.Array, scalars: jax.Array, actions: jax.Array,
-                 positions: jax.Array | None = None, directions: jax.Array | None = None,
-                 agent: jax.Array | int = 0, all_values: bool = False) -> jax.Array:
-        """Q [...]; with `all_values` (per_action only) the value of each own action [..., n]."""
+                 positions: jax.Array | None = None,
+                 directions: jax.Array | None = None) -> jax.Array:
+        """Q [...]: every agent's actions [..., A, n] in, one value out (one critic per agent:
+        its parameters say whose)."""
         cfg = self.cfg
         lead = scalars.shape[:-2]
         num_agents = scalars.shape[-2]
@@ -87,10 +83,5 @@ class CentralCritic(nn.Module):
         s = nn.Dense(num_agents * cfg.scalar_fc, name="scalar_fc")(
             scalars.reshape(lead + (-1,)))
         actions = actions.astype(jnp.float32)
-        mine = (jnp.arange(num_agents) == agent)[:, None]  # [A, 1]
-        inputs = jnp.where(mine, 0.0, actions) if self.per_action else actions
-        x = jnp.concatenate([emb, s, inputs.reshape(lead + (-1,))], axis=-1)
-        q = _Head(cfg, cfg.num_actions if self.per_action else 1, _VALUE_INIT, name="head")(x)
-        if self.per_action:
-            return q if all_values else (q * (actions * mine).sum(-2)).sum(-1)
-        return q[..., 0]
+        x = jnp.concatenate([emb, s, actions.reshape(lead + (-1,))], axis=-1)
+        return _Head(cfg, 1, _VALUE_INIT, name="head")(x)[..., 0]

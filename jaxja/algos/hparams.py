@@ -1,28 +1,54 @@
 """Continuous settings as traced inputs: one compiled program serves every value of them.
 
 The runner passes a learner's chunk these settings as float32 arrays (one value per seed row)
-instead of baking the config's numbers into the program. So a sweep over learning rates or
-bonus weights is one vmapped program (`jaxja.run.sweep`), and runs that differ only in them
-(ja and attention: attention is ja with beta_max 0) compile the same program.
+instead of baking the config's numbers into the program; the learner's functions read them
+from one pytree (`PPOSettings`, `MADDPGSettings`) and the program's shape from the config.
+So a sweep over learning rates or bonus weights is one vmapped program (`jaxja.run.sweep`),
+and runs that differ only in them (ja and attention: attention is ja with beta_max 0)
+compile the same program.
 """
 
 from __future__ import annotations
 
-import copy
-from typing import Any
+from typing import Any, NamedTuple
 
 import jax
 import numpy as np
 
 from jaxja.config import TrainConfig
-from jaxja.config.maddpg import maddpg_field
+from jaxja.config.maddpg import FIELDS as MADDPG_FIELDS
+from jaxja.config.maddpg import PREFIX, maddpg_field
 
-# The settings each learner reads as traced values (everything else shapes the program).
-PPO_SETTINGS = ("lr", "gamma", "gae_lambda", "clip_eps", "vf_coef", "ent_coef",
-                "max_grad_norm", "beta_max", "beta_warmup_steps")
-# MADDPG's by their flat names (maddpg_<field>: config.maddpg.<field>), as flags and sweeps
-MADDPG_SETTINGS = ("maddpg_lr", "max_grad_norm", "gamma", "maddpg_tau",
-                   "maddpg_gumbel_temperature")
+
+class PPOSettings(NamedTuple):
+    """The numbers PPO's loss, GAE, bonus and optimiser read (float32 scalars, traced or
+    constant); everything else in the config shapes the program."""
+
+    lr: Any
+    gamma: Any
+    gae_lambda: Any
+    clip_eps: Any
+    vf_coef: Any
+    ent_coef: Any
+    max_grad_norm: Any
+    beta_max: Any
+    beta_warmup_steps: Any
+
+
+class MADDPGSettings(NamedTuple):
+    """The numbers MADDPG's losses, targets and optimiser read (`MADDPG_SETTINGS`)."""
+
+    lr: Any
+    max_grad_norm: Any
+    gamma: Any
+    tau: Any
+    gumbel_temperature: Any
+
+
+# The settings each learner reads as traced values (everything else shapes the program), by
+# their flat names (maddpg_<field>: config.maddpg.<field>), as flags and sweeps name them.
+PPO_SETTINGS = PPOSettings._fields
+MADDPG_SETTINGS = tuple(PREFIX + f if f in MADDPG_FIELDS else f for f in MADDPGSettings._fields)
 
 HParams = dict[str, jax.Array]
 
@@ -35,7 +61,7 @@ def hparams(config: TrainConfig, rows: int | None = None) -> dict[str, np.ndarra
     """The traced settings of `config` as float32 (shape [rows] with `rows`). 'attention' is
     'ja' without the bonus: its beta_max is 0 here, so both compile the same program."""
     values = {k: get_setting(config, k) for k in traced_settings(config.method)}
-    if config.method != "ja" and "beta_max" in values:
+    if config.method != "ja" and "beta_max" in values:  # the one place this rule lives
         values["beta_max"] = 0.0
     shape = () if rows is None else (rows,)
     return {k: np.full(shape, v, np.float32) for k, v in values.items()}
@@ -52,24 +78,13 @@ def stack(rows: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
     return {k: np.stack([r[k] for r in rows]).astype(np.float32) for k in rows[0]}
 
 
-def with_hparams(config: TrainConfig, hp: HParams | None) -> TrainConfig:
-    """The config a learner's chunk reads: the traced values in place of its numbers (no
-    validation: they are tracers); `hp=None` keeps its own numbers as constants."""
-    out, maddpg = copy.copy(config), copy.copy(config.maddpg)
-    for k, v in (hp or {}).items():
-        field = maddpg_field(k)
-        object.__setattr__(maddpg if field else out, field or k, v)
-    object.__setattr__(out, "maddpg", maddpg)
-    return out
-
-
-def bonus_beta_max(config: TrainConfig) -> Any:
-    """The bonus weight after warm-up: the config's for 'ja', 0 for other methods. A traced
-    value is used as it is: `hparams` already gave the other methods 0, so that ja and
-    attention share one program."""
-    if config.method == "ja" or isinstance(config.beta_max, jax.Array | np.ndarray):
-        return config.beta_max
-    return 0.0
+def settings(config: TrainConfig, hp: HParams | None = None) -> PPOSettings | MADDPGSettings:
+    """The learner's settings pytree: `hp`'s traced values where given, else the config's
+    numbers (`hparams`: 'attention' and 'ippo' get beta_max 0)."""
+    values = hparams(config) | dict(hp or {})
+    if config.method == "maddpg":
+        return MADDPGSettings(**{maddpg_field(k) or k: v for k, v in values.items()})
+    return PPOSettings(**values)
 
 
 def check_row_settings(config: TrainConfig, row: dict[str, Any]) -> None:

@@ -6,24 +6,18 @@
 * Actors: the IPPO torso without its LSTM (`jaxja.agents.feedforward.Actor`), one per agent,
   parameters stacked on a leading agent axis. Discrete actions go through the Gumbel-softmax
   relaxation, straight-through (hard one-hot forward, soft gradient), at temperature
-  `maddpg_gumbel_temperature`; acting samples it (= a sample of softmax(logits)), or with
-  `maddpg_exploration="epsilon_greedy"` takes the argmax or, with probability
-  `maddpg_epsilon`, a uniform action; greedy evaluation takes the argmax.
+  `maddpg_gumbel_temperature`; acting samples it (= a sample of softmax(logits)); greedy
+  evaluation takes the argmax.
 * Critics: one per agent (`CentralCritic`), fed the shared image once, every agent's scalar
   inputs, every agent's per-agent image channels (NetConfig's own cell and relative
-  coordinates, when on) and every agent's action vector (`maddpg_critic="action_input"`,
-  openai/maddpg), or the other agents' action vectors and a value per own action
-  (`"per_action"`: Q_i = sum_k a_i[k] q_ik, so the own action's effect is an output).
+  coordinates, when on) and every agent's action vector (openai/maddpg).
   Critic loss: (Q_i(s, a) - y_i)^2, y_i = r_i + gamma (1 - terminated) Q'_i(s', a'), where a'_j
-  is a hard Gumbel-softmax sample of target actor j on s' (its argmax with
-  `maddpg_target_actions="greedy"`; with `"critic_max"` the others' argmax and, for agent i
-  itself, max over its own next actions of Q'_i, as Q-learning) and a the buffer's one-hot
-  actions.
+  is a hard Gumbel-softmax sample of target actor j on s' and a the buffer's one-hot actions.
   Time-outs bootstrap from their final observation (stored as s'); terminations do not.
   Actor loss: -Q_i(s, a_1..a_i(relaxed)..a_A) + 1e-3 mean(logits^2) (openai/maddpg's logit
-  regulariser), the other agents' actions from the buffer, with the critic just updated. With
-  `maddpg_actor_objective="expected"` (per-action critics) the relaxed action is pi_i itself,
-  so the first term is -sum_k pi_i(k) q_ik.
+  regulariser), the other agents' actions from the buffer, with the critic just updated.
+  (Greedy targets, epsilon-greedy acting, per-action critics and an expected-value actor
+  objective were tried and did not help; docs/notes.md records what they gave.)
 * Targets: Polyak averaging after every gradient step, target <- (1 - tau) target + tau online.
 * Replay: `jaxja.algos.replay`, a ring buffer of the last `maddpg_buffer_episodes * max_steps`
   steps.
@@ -46,8 +40,8 @@ from jaxja.agents.io import agent_major
 from jaxja.agents.networks import scalar_inputs
 from jaxja.agents.policy import FeedForwardAgents
 from jaxja.algos import replay
-from jaxja.algos.evaluation import epsilon_greedy, make_evaluate
-from jaxja.algos.hparams import HParams, with_hparams
+from jaxja.algos.evaluation import make_evaluate
+from jaxja.algos.hparams import HParams, MADDPGSettings, settings
 from jaxja.algos.learner import Learner, Metrics, make_optimizer, run_chunk, training_env
 from jaxja.config import TrainConfig
 
@@ -101,11 +95,13 @@ class MADDPGState(NamedTuple):
 
 
 class Nets(NamedTuple):
-    """What the MADDPG functions share: the actors, the critic module, the optimiser."""
+    """What the MADDPG functions share: the actors, the critic module, the optimiser and the
+    traced settings it and the losses read."""
 
     agents: FeedForwardAgents
     critic: CentralCritic
     tx: optax.GradientTransformation
+    hs: MADDPGSettings
 
 
 def gradient_steps_per_update(config: TrainConfig) -> int:
@@ -114,15 +110,13 @@ def gradient_steps_per_update(config: TrainConfig) -> int:
 
 
 def critic_q(nets: Nets, params: Any, image: jax.Array, scalars: jax.Array,
-             actions: jax.Array, obs: Any, all_values: bool = False) -> jax.Array:
+             actions: jax.Array, obs: Any) -> jax.Array:
     """Stacked critics [A] on a shared input: image [B, ...], scalars [B, A, F], actions
     [B, A, n] or per critic [A, B, A, n] (then vmapped too), obs (positions [B, A, 2] and
-    directions [B, A] read) -> Q [A, B] (with `all_values`: [A, B, n], a value per own action)."""
+    directions [B, A] read) -> Q [A, B]."""
     axis = 0 if actions.ndim == 4 else None
-    agents = jnp.arange(scalars.shape[-2])
-    apply = functools.partial(nets.critic.apply, all_values=all_values)
-    return jax.vmap(apply, in_axes=(0, None, None, axis, None, None, 0))(
-        params, image, scalars, actions, obs.position, obs.direction, agents)
+    return jax.vmap(nets.critic.apply, in_axes=(0, None, None, axis, None, None))(
+        params, image, scalars, actions, obs.position, obs.direction)
 
 
 def init_state(nets: Nets, env: Any, config: TrainConfig, key: jax.Array) -> MADDPGState:
@@ -132,9 +126,9 @@ def init_state(nets: Nets, env: Any, config: TrainConfig, key: jax.Array) -> MAD
     obs_a = agent_major(obs)
     image, scal = obs_a.image[0], scalar_inputs(obs_a, nets.agents.cfg)  # [N, ...], [A, N, F]
     actor_params = nets.agents.init(k_actor, image, scal, obs_a.position, obs_a.direction)
-    critic_params = jax.vmap(nets.critic.init, in_axes=(0, None, None, None, None, None, 0))(
+    critic_params = jax.vmap(nets.critic.init, in_axes=(0, None, None, None, None, None))(
         jax.random.split(k_critic, A), image, scal.swapaxes(0, 1), jnp.zeros((N, A, n_act)),
-        obs.position, obs.direction, jnp.arange(A))
+        obs.position, obs.direction)
     example = replay.make_transitions(
         obs, jnp.zeros((N, A), jnp.int32), jnp.zeros((N, A)),
         {"final_obs": obs, "terminated": jnp.zeros((N,), bool)})
@@ -150,16 +144,10 @@ def init_state(nets: Nets, env: Any, config: TrainConfig, key: jax.Array) -> MAD
 
 
 # ----- acting and storing ------------------------------------------------------------------------
-def explore(key: jax.Array, logits: jax.Array, config: TrainConfig) -> jax.Array:
-    """Exploring actions int32 [...] from logits [..., n]: a Gumbel-softmax sample (a sample
-    of softmax(logits)), or with `maddpg_exploration="epsilon_greedy"` the argmax, replaced
-    by a uniform action with probability `maddpg_epsilon` (the replay then holds the states
-    the greedy policy reaches, where it may stall)."""
-    if config.maddpg.exploration == "epsilon_greedy":
-        return epsilon_greedy(key, jnp.argmax(logits, -1), logits.shape[-1],
-                              config.maddpg.epsilon)
-    sample = gumbel_softmax(key, logits, config.maddpg.gumbel_temperature)
-    return jnp.argmax(sample, -1).astype(jnp.int32)
+def explore(key: jax.Array, logits: jax.Array, temperature: Any) -> jax.Array:
+    """Exploring actions int32 [...] from logits [..., n]: a Gumbel-softmax sample, that is a
+    sample of softmax(logits) (openai/maddpg)."""
+    return jnp.argmax(gumbel_softmax(key, logits, temperature), -1).astype(jnp.int32)
 
 
 def act(nets: Nets, env: Any, config: TrainConfig, st: MADDPGState, _: Any = None):
@@ -168,7 +156,7 @@ def act(nets: Nets, env: Any, config: TrainConfig, st: MADDPGState, _: Any = Non
     N = st.obs.direction.shape[0]
     key, k_act, k_env = jax.random.split(st.key, 3)
     logits = nets.agents.logits_of(st.actor_params, agent_major(st.obs))  # [A, N, n]
-    actions = explore(k_act, logits, config)
+    actions = explore(k_act, logits, nets.hs.gumbel_temperature)
     obs, env_state, reward, done, info = jax.vmap(env.step)(
         jax.random.split(k_env, N), st.env_state, actions.T)
     trans = replay.make_transitions(st.obs, actions.T, reward, info)
@@ -194,64 +182,40 @@ def collect_and_store(nets: Nets, env: Any, config: TrainConfig,
 
 # ----- the losses --------------------------------------------------------------------------------
 def critic_loss(nets: Nets, params: Any, image: jax.Array, scalars: jax.Array,
-                actions: jax.Array, obs: Any, y: jax.Array,
-                i: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """Agent i's critic: (Q(s, a) - y)^2 on the buffer's actions; returns (loss, Q)."""
-    q = nets.critic.apply(params, image, scalars, actions, obs.position, obs.direction, i)
+                actions: jax.Array, obs: Any, y: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """One agent's critic: (Q(s, a) - y)^2 on the buffer's actions; returns (loss, Q)."""
+    q = nets.critic.apply(params, image, scalars, actions, obs.position, obs.direction)
     return jnp.mean((q - y) ** 2), q
 
 
-def own_action(key: jax.Array, logits: jax.Array, config: TrainConfig) -> jax.Array:
-    """The actor's action vector [B, n] put into its critic: a straight-through Gumbel-softmax
-    sample, or with `maddpg_actor_objective="expected"` the probabilities softmax(logits).
-    A per-action critic is linear in it (Q_i = sum_k a_i[k] q_ik), so the probabilities give
-    the policy's exact mean value, sum_k pi_k q_ik: every action's value reaches the actor at
-    every step, without sampling noise."""
-    if config.maddpg.actor_objective == "expected":
-        return jax.nn.softmax(logits, -1)
-    return gumbel_softmax(key, logits, config.maddpg.gumbel_temperature)
-
-
-def actor_loss(nets: Nets, config: TrainConfig, params: Any, critic_params: Any,
+def actor_loss(nets: Nets, params: Any, critic_params: Any,
                i: jax.Array, key: jax.Array, image: jax.Array, scalars: jax.Array,
                actions: jax.Array, obs: Any) -> jax.Array:
-    """Agent i's loss: its relaxed action (`own_action`) replaces its buffer action in its
-    critic."""
+    """Agent i's loss: its relaxed action, a straight-through Gumbel-softmax sample, replaces
+    its buffer action in its critic."""
     num_agents = actions.shape[1]
     logits = nets.agents.model.apply(params, image, scalars[:, i], obs.position[:, i],
                                      obs.direction[:, i])
-    relaxed = own_action(key, logits, config)  # [B, n]
+    relaxed = gumbel_softmax(key, logits, nets.hs.gumbel_temperature)  # [B, n]
     mine = (jnp.arange(num_agents) == i)[None, :, None]
     q = nets.critic.apply(critic_params, image, scalars,
                           jnp.where(mine, relaxed[:, None], actions), obs.position,
-                          obs.direction, i)
+                          obs.direction)
     return -q.mean() + LOGIT_REG * jnp.mean(logits ** 2)
 
 
-def target_actions(key: jax.Array, logits: jax.Array, config: TrainConfig) -> jax.Array:
-    """The target actors' one-hot next actions: a hard Gumbel-softmax sample, or the argmax
-    (`maddpg_target_actions="greedy"`: the critics then value the greedy policy, which is the
-    one evaluated; with samples, an action that stalls the greedy actor costs one step)."""
-    if config.maddpg.target_actions in ("greedy", "critic_max"):
-        return jax.nn.one_hot(jnp.argmax(logits, -1), logits.shape[-1], dtype=logits.dtype)
-    return gumbel_softmax(key, logits, config.maddpg.gumbel_temperature)
-
-
-def targets_of(nets: Nets, config: TrainConfig, st: MADDPGState, batch: replay.Transition,
-               discount: jax.Array, key: jax.Array) -> jax.Array:
-    """y [A, B] from the target actors' actions on s' (`target_actions`) and the target
-    critics; `discount` [B] is gamma."""
+def targets_of(nets: Nets, st: MADDPGState, batch: replay.Transition, discount: jax.Array,
+               key: jax.Array) -> jax.Array:
+    """y [A, B] from the target actors' one-hot actions on s' (hard Gumbel-softmax samples, as
+    openai/maddpg) and the target critics; `discount` [B] is gamma."""
     nxt = batch.next_obs
     next_image, next_scal = nxt.image, scalar_inputs(nxt, nets.agents.cfg)  # [B, A, F]
     next_logits = nets.agents.logits(st.target_actor_params, next_image,
                                      next_scal.swapaxes(0, 1), nxt.position.swapaxes(0, 1),
                                      nxt.direction.swapaxes(0, 1))  # [A, B, n]
-    next_actions = target_actions(key, next_logits, config)
-    # critic_max: the own next action is the target critic's best (its input ignores it)
-    best = config.maddpg.target_actions == "critic_max"
+    next_actions = gumbel_softmax(key, next_logits, nets.hs.gumbel_temperature, hard=True)
     next_q = critic_q(nets, st.target_critic_params, next_image, next_scal,
-                      next_actions.swapaxes(0, 1), nxt, all_values=best)
-    next_q = next_q.max(-1) if best else next_q
+                      next_actions.swapaxes(0, 1), nxt)
     return critic_targets(batch.rewards.T, batch.terminated[None], next_q, discount[None])
 
 
@@ -267,17 +231,16 @@ def train_step(nets: Nets, config: TrainConfig, st: MADDPGState, buffer: replay.
     """Sample a batch; every critic, then every actor (with the critics just updated); Polyak."""
     k_sample, k_next, k_actor = jax.random.split(key, 3)
     batch = replay.sample(buffer, k_sample, config.maddpg.batch_size)
-    discount = jnp.full((config.maddpg.batch_size,), config.gamma, jnp.float32)
-    A, tau = st.obs.direction.shape[1], config.maddpg.tau
+    discount = jnp.full((config.maddpg.batch_size,), nets.hs.gamma, jnp.float32)
+    A, tau = st.obs.direction.shape[1], nets.hs.tau
     image, scal = batch.obs.image, scalar_inputs(batch.obs, nets.agents.cfg)  # [B, A, F]
     actions = jax.nn.one_hot(batch.actions, config.net.num_actions)  # [B, A, n]
-    y = targets_of(nets, config, st, batch, discount, k_next)
+    y = targets_of(nets, st, batch, discount, k_next)
     critic_grad = jax.vmap(jax.value_and_grad(functools.partial(critic_loss, nets), has_aux=True),
-                           in_axes=(0, None, None, None, None, 0, 0))
-    (c_loss, q), c_grads = critic_grad(st.critic_params, image, scal, actions, batch.obs, y,
-                                       jnp.arange(A))
+                           in_axes=(0, None, None, None, None, 0))
+    (c_loss, q), c_grads = critic_grad(st.critic_params, image, scal, actions, batch.obs, y)
     critic_params, c_opt = apply_grads(nets.tx, st.critic_params, c_grads, st.critic_opt_state)
-    actor_grad = jax.vmap(jax.value_and_grad(functools.partial(actor_loss, nets, config)),
+    actor_grad = jax.vmap(jax.value_and_grad(functools.partial(actor_loss, nets)),
                           in_axes=(0, 0, 0, 0, None, None, None, None))
     a_loss, a_grads = actor_grad(st.actor_params, critic_params, jnp.arange(A),
                                  jax.random.split(k_actor, A), image, scal, actions, batch.obs)
@@ -317,11 +280,9 @@ def maddpg_update(nets: Nets, env: Any, config: TrainConfig, state: MADDPGState,
     return state._replace(updates=state.updates + 1), metrics
 
 
-def make_nets(cfg: TrainConfig, agents: FeedForwardAgents) -> Nets:
-    """The actors `agents`, the critics and the optimiser of `cfg` (its learning rate may be
-    traced: `with_hparams`)."""
-    critic = CentralCritic(cfg.net, per_action=cfg.maddpg.critic == "per_action")
-    return Nets(agents, critic, make_optimizer(cfg.maddpg.lr, cfg.max_grad_norm))
+def make_nets(config: TrainConfig, agents: FeedForwardAgents, hs: MADDPGSettings) -> Nets:
+    """The actors `agents`, the critics and the optimiser of `hs` (traced or constant)."""
+    return Nets(agents, CentralCritic(config.net), make_optimizer(hs.lr, hs.max_grad_norm), hs)
 
 
 def make_maddpg(config: TrainConfig) -> Learner:
@@ -329,14 +290,14 @@ def make_maddpg(config: TrainConfig) -> Learner:
     base_env = config.make_env()
     env = training_env(base_env)
     agents = FeedForwardAgents(config.net, base_env.num_agents)
-    nets = make_nets(config, agents)
+    nets = make_nets(config, agents, settings(config))
     evaluate = make_evaluate(base_env, agents, config.eval_episodes)
     policy_params = lambda s: s.actor_params  # noqa: E731
 
     def chunk(state: MADDPGState, hp: HParams | None = None) -> tuple[MADDPGState, Metrics]:
         """`updates_per_chunk` updates and an evaluation; `hp`: traced settings."""
-        cfg = with_hparams(config, hp)
-        update = functools.partial(maddpg_update, make_nets(cfg, agents), env, cfg)
+        update = functools.partial(maddpg_update, make_nets(config, agents, settings(config, hp)),
+                                   env, config)
         state, metrics = run_chunk(update, evaluate, policy_params, config.updates_per_chunk,
                                    state, nan_mean=_LOSSES)
         nan = jnp.float32(jnp.nan)

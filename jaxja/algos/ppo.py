@@ -30,7 +30,7 @@ from jaxja.algos import env_split
 from jaxja.algos.evaluation import make_evaluate
 from jaxja.algos.experts import Experts, check_fits, keep_frozen, put_experts
 from jaxja.algos.gae import gae
-from jaxja.algos.hparams import HParams, bonus_beta_max, with_hparams
+from jaxja.algos.hparams import HParams, PPOSettings, settings
 from jaxja.algos.learner import Learner, Metrics, make_optimizer, run_chunk, training_env
 from jaxja.config import TrainConfig
 
@@ -146,7 +146,8 @@ def collect_trajectory(env: Any, agents: Agents, num_steps: int,
 
 
 # ----- 2. the bonus ------------------------------------------------------------------------------
-def add_bonus(config: TrainConfig, traj: Rollout, env_steps: jax.Array) -> TrainRewards:
+def add_bonus(config: TrainConfig, hs: PPOSettings, traj: Rollout,
+              env_steps: jax.Array) -> TrainRewards:
     """Env rewards plus beta * r_JA for 'ja' (beta at `env_steps`); r_JA and the divergence
     are logged for 'attention' too."""
     if traj.maps is None:
@@ -156,26 +157,26 @@ def add_bonus(config: TrainConfig, traj: Rollout, env_steps: jax.Array) -> Train
     r_ja = bonus.ja_bonus(per_step, config.divergence, config.aggregation,
                           config.clip_threshold).transpose(2, 0, 1)  # [A, T, N]
     div = bonus.mean_pairwise_divergence(per_step, config.divergence, config.clip_threshold)
-    beta = bonus.beta_schedule(env_steps, bonus_beta_max(config), config.beta_warmup_steps)
+    beta = bonus.beta_schedule(env_steps, hs.beta_max, hs.beta_warmup_steps)
     return TrainRewards(traj.rewards + beta * r_ja, r_ja.mean(), div.mean(),
                         bonus.shared_top_cell(per_step).mean(),
                         bonus.map_entropy(per_step).mean(), beta)
 
 
 # ----- 3. advantages -----------------------------------------------------------------------------
-def advantages(config: TrainConfig, traj: Rollout, rewards: jax.Array,
+def advantages(hs: PPOSettings, traj: Rollout, rewards: jax.Array,
                last_values: jax.Array) -> tuple[jax.Array, jax.Array]:
     """(advantages, value targets) [A, T, N] by GAE; `last_values` [A, 1, N] is the value of
     the observation after the last step. A time-out bootstraps from its final observation."""
     next_values = jnp.concatenate([traj.values[:, 1:], last_values], axis=1)
     next_values = jnp.where(traj.truncated[None], traj.final_values, next_values)
     return jax.vmap(gae, in_axes=(0, 0, 0, None, None, None, None))(
-        rewards, traj.values, next_values, traj.terminated, traj.done, config.gamma,
-        config.gae_lambda)
+        rewards, traj.values, next_values, traj.terminated, traj.done, hs.gamma,
+        hs.gae_lambda)
 
 
 # ----- 4. learning -------------------------------------------------------------------------------
-def ppo_loss(model: Any, config: TrainConfig, params: Any,
+def ppo_loss(model: Any, config: TrainConfig, hs: PPOSettings, params: Any,
              batch: Batch) -> tuple[jax.Array, Metrics]:
     """One agent's clipped PPO loss on `batch` (its fields without the agent axis)."""
     _, (logits, values, att) = model.apply(params, batch.carry0, batch.obs, batch.starts)
@@ -185,13 +186,13 @@ def ppo_loss(model: Any, config: TrainConfig, params: Any,
     ratio = jnp.exp(log_probs - batch.log_probs)
     adv = batch.advantages
     adv = (adv - adv.mean()) / (adv.std() + 1e-8)
-    clipped = jnp.clip(ratio, 1 - config.clip_eps, 1 + config.clip_eps)
+    clipped = jnp.clip(ratio, 1 - hs.clip_eps, 1 + hs.clip_eps)
     pg_loss = -jnp.minimum(ratio * adv, clipped * adv).mean()
     old = batch.values
-    v_clip = old + jnp.clip(values - old, -config.clip_eps, config.clip_eps)
+    v_clip = old + jnp.clip(values - old, -hs.clip_eps, hs.clip_eps)
     v_loss = 0.5 * jnp.maximum((values - batch.targets) ** 2,
                                (v_clip - batch.targets) ** 2).mean()
-    loss = pg_loss + config.vf_coef * v_loss - config.ent_coef * entropy
+    loss = pg_loss + hs.vf_coef * v_loss - hs.ent_coef * entropy
     aux = {}
     if batch.maps is not None:  # the bonus's divergence, descended through the agent's attention
         div = bonus.divergence_to_others(mean_attention(att), batch.maps, batch.agent,
@@ -200,14 +201,14 @@ def ppo_loss(model: Any, config: TrainConfig, params: Any,
         aux["attention_loss"] = div
     aux |= {"policy_loss": pg_loss, "value_loss": v_loss, "entropy": entropy,
            "approx_kl": ((ratio - 1) - jnp.log(ratio)).mean(),
-           "clip_frac": (jnp.abs(ratio - 1) > config.clip_eps).mean(), "loss": loss}
+           "clip_frac": (jnp.abs(ratio - 1) > hs.clip_eps).mean(), "loss": loss}
     return loss, aux
 
 
-def loss_grads(model: Any, config: TrainConfig, params: Any,
+def loss_grads(model: Any, config: TrainConfig, hs: PPOSettings, params: Any,
                batch: Batch) -> tuple[Any, Metrics]:
     """Every agent's gradient of `ppo_loss` (stacked params, batch fields [A, ...])."""
-    grad = jax.grad(functools.partial(ppo_loss, model, config), has_aux=True)
+    grad = jax.grad(functools.partial(ppo_loss, model, config, hs), has_aux=True)
     obs, obs_axes = one_image(batch.obs)
     return jax.vmap(grad, in_axes=(0, _AGENT_AXES._replace(obs=obs_axes)))(
         params, batch._replace(obs=obs))
@@ -225,8 +226,8 @@ def select_envs(batch: Batch, idx: jax.Array) -> Batch:
                  agent=batch.agent)
 
 
-def run_epochs(model: Any, tx: optax.GradientTransformation, config: TrainConfig, params: Any,
-               opt_state: Any, data: Batch, key: jax.Array,
+def run_epochs(model: Any, tx: optax.GradientTransformation, config: TrainConfig,
+               hs: PPOSettings, params: Any, opt_state: Any, data: Batch, key: jax.Array,
                axis: str | None = None) -> tuple[Any, Any, Metrics]:
     """`num_epochs` passes over the envs' sequences in `num_minibatches` random minibatches,
     one Adam step each; the loss terms come out stacked [epochs, minibatches]. Under `axis`
@@ -236,7 +237,7 @@ def run_epochs(model: Any, tx: optax.GradientTransformation, config: TrainConfig
 
     def minibatch(carry, idx):
         params, opt_state = carry
-        grads, aux = loss_grads(model, config, params, select_envs(data, idx))
+        grads, aux = loss_grads(model, config, hs, params, select_envs(data, idx))
         if axis is not None:
             grads = jax.lax.pmean(grads, axis)
         updates, opt_state = jax.vmap(tx.update)(grads, opt_state, params)
@@ -252,7 +253,7 @@ def run_epochs(model: Any, tx: optax.GradientTransformation, config: TrainConfig
 
 
 def ppo_update(env: Any, agents: Agents, tx: optax.GradientTransformation, config: TrainConfig,
-               state: PPOState, _: Any = None, experts: Experts | None = None,
+               hs: PPOSettings, state: PPOState, _: Any = None, experts: Experts | None = None,
                axis: str | None = None) -> tuple[PPOState, Metrics]:
     """One update: collect, add the bonus, advantages, epochs of minibatches; experts' rows
     of the parameters and optimiser state are put back as they were. Under `axis`
@@ -265,17 +266,17 @@ def ppo_update(env: Any, agents: Agents, tx: optax.GradientTransformation, confi
     if axis is not None:  # the env steps of every device's envs
         taken = (state.env_steps - start.env_steps) * jax.lax.psum(1, axis)
         state = state._replace(env_steps=start.env_steps + taken)
-    train = add_bonus(config, traj, start.env_steps)
+    train = add_bonus(config, hs, traj, start.env_steps)
     last_values = agents.value(state.params, state.carry, add_time(agent_major(state.obs)),
                                state.starts[None])
-    adv, targets = advantages(config, traj, train.rewards, last_values)
+    adv, targets = advantages(hs, traj, train.rewards, last_values)
     data = Batch(carry0=start.carry, obs=traj.obs, starts=traj.starts, actions=traj.actions,
                  log_probs=traj.log_probs, values=traj.values, advantages=adv, targets=targets,
                  maps=traj.maps.transpose(1, 2, 0, 3, 4) if config.bonus_grad_coef > 0 else None,
                  agent=jnp.arange(agents.num_agents))
     key, k_epochs = jax.random.split(state.key)
-    params, opt_state, aux = run_epochs(agents.model, tx, config, state.params, state.opt_state,
-                                        data, k_epochs, axis)
+    params, opt_state, aux = run_epochs(agents.model, tx, config, hs, state.params,
+                                        state.opt_state, data, k_epochs, axis)
     if experts is not None:
         params, opt_state = keep_frozen(experts.frozen, (params, opt_state),
                                         (state.params, state.opt_state))
@@ -295,9 +296,9 @@ def ppo_update(env: Any, agents: Agents, tx: optax.GradientTransformation, confi
     return state, metrics
 
 
-def ppo_optimizer(config: TrainConfig) -> optax.GradientTransformation:
+def ppo_optimizer(hs: PPOSettings) -> optax.GradientTransformation:
     """Adam with eps 1e-5 (PPO's usual choice) after gradient clipping."""
-    return make_optimizer(config.lr, config.max_grad_norm, eps=1e-5)
+    return make_optimizer(hs.lr, hs.max_grad_norm, eps=1e-5)
 
 
 def make_ppo(config: TrainConfig, mesh: Any = None, experts: Experts | None = None) -> Learner:
@@ -308,7 +309,7 @@ def make_ppo(config: TrainConfig, mesh: Any = None, experts: Experts | None = No
     base_env = config.make_env()
     env = training_env(base_env)
     agents = Agents(config.net, base_env.num_agents, attention=config.method != "ippo")
-    tx = ppo_optimizer(config)
+    tx = ppo_optimizer(settings(config))
     init = functools.partial(init_state, env, agents, tx, config.num_envs)
     # Traced only where needed (experts, the env split): tracing the init costs ~0.5 s.
     state_like = functools.cache(lambda: jax.eval_shape(init, jax.random.PRNGKey(0)))
@@ -320,8 +321,8 @@ def make_ppo(config: TrainConfig, mesh: Any = None, experts: Experts | None = No
 
     def chunk(state: PPOState, hp: HParams | None = None) -> tuple[PPOState, Metrics]:
         """`updates_per_chunk` updates and an evaluation; `hp`: traced settings."""
-        cfg = with_hparams(config, hp)
-        update = functools.partial(ppo_update, env, agents, ppo_optimizer(cfg), cfg,
+        hs = settings(config, hp)
+        update = functools.partial(ppo_update, env, agents, ppo_optimizer(hs), config, hs,
                                    experts=experts)
         if config.env_devices > 1:
             update = env_split.split_envs(

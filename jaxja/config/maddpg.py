@@ -8,10 +8,6 @@ import dataclasses
 
 from jaxja.config.flags import check_fields, setting
 
-CRITICS = ("action_input", "per_action")
-TARGET_ACTIONS = ("sample", "greedy", "critic_max")
-EXPLORATIONS = ("gumbel", "epsilon_greedy")
-ACTOR_OBJECTIVES = ("gumbel", "expected")
 PREFIX = "maddpg_"  # the flat names of flags, sweep rows and older config files
 
 
@@ -24,43 +20,20 @@ class MaddpgConfig:
     # target = (1 - tau) target + tau online: the paper's 0.99 Polyak
     tau: float = setting(0.01, "MADDPG Polyak rate of the targets", bound="[0,1]")
     gumbel_temperature: float = setting(1.0, "MADDPG Gumbel-softmax temperature", bound=">0")
-    critic: str = setting("action_input", "MADDPG critics: every agent's action an input "
-                          "(openai/maddpg) or a value per own action (per_action)", CRITICS)
-    target_actions: str = setting("sample", "MADDPG critic targets' next actions: Gumbel-"
-                                  "softmax samples of the target actors (openai/maddpg), their "
-                                  "argmax (greedy, as DDPG's deterministic target policy), or "
-                                  "critic_max (the others' argmax, the own action the target "
-                                  "critic values most, as Q-learning; per_action critics)",
-                                  TARGET_ACTIONS)
-    exploration: str = setting("gumbel", "MADDPG acting while training: Gumbel-softmax samples "
-                               "of the actors (openai/maddpg) or epsilon_greedy (their argmax, "
-                               "a uniform action with probability maddpg_epsilon)",
-                               EXPLORATIONS)
-    epsilon: float = setting(0.1, "MADDPG epsilon of epsilon_greedy exploration", bound="[0,1]")
-    actor_objective: str = setting("gumbel", "MADDPG actors' objective: the critic at a "
-                                   "straight-through Gumbel-softmax sample (openai/maddpg) or "
-                                   "expected (the policy's mean of the per_action critic's "
-                                   "values, no sampling)", ACTOR_OBJECTIVES)
 
     def validate(self) -> MaddpgConfig:
         """Raise ValueError naming the setting (maddpg_<field>) and what is allowed."""
         check_fields(self, PREFIX)
-        # the options that read a value per own action
-        for setting_text, used, why in (
-                ("maddpg_target_actions='critic_max'", self.target_actions == "critic_max",
-                 "to take the best of"),
-                ("maddpg_actor_objective='expected'", self.actor_objective == "expected",
-                 "to average")):
-            if used and self.critic != "per_action":
-                raise ValueError(f"{setting_text} needs maddpg_critic='per_action' (a value per "
-                                 f"own action {why}); got maddpg_critic={self.critic!r}")
         return self
 
 
 FIELDS = tuple(f.name for f in dataclasses.fields(MaddpgConfig))
 # Options of earlier versions, removed (docs/notes.md records what they gave), with the value
-# that meant "off": an older run directory that had them off still reads.
-REMOVED = {"n_step": 1, "critic_scale": 1, "advantage_alpha": 0.0, "ent_coef": 0.0}
+# that meant "off" (None: any value, an option read only beside another's non-off value): an
+# older run directory that had them off still reads.
+REMOVED = {"n_step": 1, "critic_scale": 1, "advantage_alpha": 0.0, "ent_coef": 0.0,
+           "critic": "action_input", "target_actions": "sample", "exploration": "gumbel",
+           "epsilon": None, "actor_objective": "gumbel"}
 
 
 def maddpg_field(name: str) -> str | None:
@@ -78,7 +51,7 @@ def split_flat(values: dict) -> tuple[dict, dict]:
         if suffix in FIELDS:
             maddpg[suffix] = value
         elif suffix in REMOVED:
-            if value != REMOVED[suffix]:
+            if REMOVED[suffix] is not None and value != REMOVED[suffix]:
                 raise ValueError(f"{key}={value!r}: this option was removed (docs/notes.md "
                                  f"records what it gave); only {key}={REMOVED[suffix]!r} (off) "
                                  "is read")

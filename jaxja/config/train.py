@@ -9,7 +9,7 @@ from typing import Any
 
 import jaxja_envs
 from jaxja.config.flags import check_fields, setting
-from jaxja.config.maddpg import MaddpgConfig, split_flat
+from jaxja.config.maddpg import PREFIX, MaddpgConfig, split_flat
 from jaxja.config.net import NetConfig
 
 METHODS = ("ippo", "attention", "ja", "maddpg")
@@ -162,11 +162,13 @@ class TrainConfig:
     def from_dict(cls, d: dict[str, Any]) -> TrainConfig:
         """The config of `to_dict`; a wrong key or type raises a ValueError naming it."""
         d, flat_maddpg = split_flat(dict(d))  # older files: flat maddpg_<field> keys
-        net = d.pop("net", {})
-        maddpg = {**flat_maddpg, **d.pop("maddpg", {})}
-        overrides = d.pop("env_overrides", {})
+        net, maddpg, overrides = d.pop("net", {}), d.pop("maddpg", {}), d.pop("env_overrides", {})
         if not all(isinstance(x, dict) for x in (net, maddpg, overrides)):
             raise ValueError("net, maddpg and env_overrides must be JSON objects")
+        # the nested form goes through the removed options' check too (unknown keys stay, and
+        # are refused below)
+        unknown, known = split_flat({PREFIX + k: v for k, v in maddpg.items()})
+        maddpg = {**flat_maddpg, **known, **{k[len(PREFIX):]: v for k, v in unknown.items()}}
         net = {k: tuple(v) if k == "fc_sizes" and isinstance(v, list) else v
                for k, v in net.items()}
         if isinstance(d.get("expert_agents"), list):

@@ -22,6 +22,7 @@ import pytest
 from jax.sharding import PartitionSpec as P
 
 from jaxja.algos.env_split import ENV_AXIS, ppo_state_specs
+from jaxja.algos.hparams import settings
 from jaxja.algos.learner import training_env
 from jaxja.algos.ppo import (
     Batch,
@@ -83,15 +84,16 @@ def tiny_learner():
 
 
 def _local_update(learner):
-    cfg = learner.config
-    return lambda s: ppo_update(training_env(learner.env), learner.agents, ppo_optimizer(cfg),
-                                cfg, s, axis=ENV_AXIS)
+    cfg, hs = learner.config, settings(learner.config)
+    return lambda s: ppo_update(training_env(learner.env), learner.agents, ppo_optimizer(hs),
+                                cfg, hs, s, axis=ENV_AXIS)
 
 
 def test_a_gradient_step_is_adam_on_the_mean_of_the_devices_gradients(tiny_learner):
     learner, state = tiny_learner
     cfg = learner.config.replace(num_epochs=1, num_minibatches=1)
-    model, tx = learner.agents.model, ppo_optimizer(cfg)
+    hs = settings(cfg)
+    model, tx = learner.agents.model, ppo_optimizer(hs)
     A, T, N = learner.env.num_agents, 3, cfg.num_envs // K
     rng = np.random.default_rng(0)
     # K shards of data: T steps of the learner's own rollout, random advantages and targets
@@ -108,13 +110,13 @@ def test_a_gradient_step_is_adam_on_the_mean_of_the_devices_gradients(tiny_learn
               values=2, advantages=2, targets=2))
     shards = [shard(k) for k in range(K)]
     # reference: each shard's gradient, their mean, one Adam step
-    grads = [loss_grads(model, cfg, state.params, s)[0] for s in shards]
+    grads = [loss_grads(model, cfg, hs, state.params, s)[0] for s in shards]
     mean = jax.tree.map(lambda *g: sum(g) / K, *grads)
     updates, _ = jax.vmap(tx.update)(mean, state.opt_state, state.params)
     want = jax.tree.map(lambda p, u: p + u, state.params, updates)
 
     stacked = jax.tree.map(lambda *x: jnp.stack(x), *shards)
-    run = lambda d: run_epochs(model, tx, cfg, state.params, state.opt_state, d,  # noqa: E731
+    run = lambda d: run_epochs(model, tx, cfg, hs, state.params, state.opt_state, d,  # noqa: E731
                                jax.random.PRNGKey(0), ENV_AXIS)[0]
     got = jax.vmap(run, axis_name=ENV_AXIS)(stacked)
     for k in range(K):

@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 
 from jaxja.agents import bonus
-from jaxja.algos.hparams import PPO_SETTINGS, bonus_beta_max, hparams, with_hparams
+from jaxja.algos.hparams import (
+    MADDPG_SETTINGS,
+    PPO_SETTINGS,
+    MADDPGSettings,
+    PPOSettings,
+    hparams,
+    settings,
+)
 from jaxja.algos.ppo import make_ppo
 from jaxja.config import preset
 
@@ -20,9 +27,21 @@ def test_hparams_hold_every_traced_setting_and_no_bonus_for_attention():
     assert hparams(ja)["lr"] == np.float32(3e-3) and hparams(ja)["beta_max"] == np.float32(0.05)
     assert hparams(att)["beta_max"] == 0.0
     assert hparams(ja, rows=3)["gamma"].shape == (3,)
-    assert bonus_beta_max(att) == 0.0 and bonus_beta_max(ja) == 0.05
-    traced = with_hparams(att, {"beta_max": jnp.float32(0.0)})
-    assert bonus_beta_max(traced) is traced.beta_max and att.beta_max == 0.05
+    assert settings(att).beta_max == 0.0 and settings(ja).beta_max == np.float32(0.05)
+    assert settings(ja.replace(method="ippo")).beta_max == 0.0
+    traced = jnp.float32(0.3)
+    hs = settings(att, {"beta_max": traced})  # a traced value is used as it is
+    assert hs.beta_max is traced and isinstance(hs, PPOSettings)
+    assert hs.lr == np.float32(3e-3) and att.beta_max == 0.05
+
+
+def test_maddpg_settings_read_the_nested_config_by_their_flat_names():
+    cfg = preset("tiny", env="Meetup", method="maddpg", maddpg_lr=3e-3, maddpg_tau=0.05,
+                 gamma=0.9)
+    assert set(hparams(cfg)) == set(MADDPG_SETTINGS)
+    hs = settings(cfg, {"maddpg_tau": jnp.float32(0.2)})
+    assert isinstance(hs, MADDPGSettings)
+    assert (hs.lr, hs.gamma, hs.tau) == (np.float32(3e-3), np.float32(0.9), np.float32(0.2))
 
 
 @pytest.mark.parametrize("warmup", [0, 1000])

@@ -5,6 +5,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxja.algos.hparams import settings
 from jaxja.algos.learner import summarize_chunk, training_env
 from jaxja.algos.ppo import Batch, Rollout, advantages, collect_trajectory, make_ppo, select_envs
 from jaxja.config import preset
@@ -38,7 +39,7 @@ class AdvantagesTest(chex.TestCase):
                        final_values=jnp.full((1, T, N), 8.0), rewards=zeros,
                        terminated=jnp.zeros((T, N), bool), truncated=truncated,
                        done=truncated, maps=None, episode_return=None, episodes=None)
-        adv, targets = self.variant(lambda t, r, v: advantages(cfg, t, r, v))(
+        adv, targets = self.variant(lambda t, r, v: advantages(settings(cfg), t, r, v))(
             traj, jnp.ones((1, T, N)), jnp.full((1, 1, N), 2.0))
         chex.assert_shape(adv, (1, T, N))
         # env 0: r + gamma * 8 at the time-out, and the episode before it bootstraps on it;

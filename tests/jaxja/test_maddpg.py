@@ -17,7 +17,6 @@ from jaxja.algos.maddpg import (
     gumbel_softmax,
     make_maddpg,
     polyak,
-    target_actions,
 )
 from jaxja.config import TrainConfig
 from jaxja.config.net import NetConfig
@@ -200,54 +199,35 @@ def test_replay_samples_only_written_slots():
                                   np.asarray(buf.data.obs.image)[labels - 1])
 
 
-@pytest.mark.parametrize("mode", ["sample", "greedy"])
-def test_target_actions_greedy_is_the_argmax_sample_follows_softmax(mode):
-    # greedy: the critics value the policy that the evaluation runs (argmax, every key alike);
-    # sample: one-hot draws whose frequencies are softmax(logits)
-    config = TrainConfig().replace(method="maddpg", maddpg_target_actions=mode).validate()
-    keys = jax.random.split(jax.random.key(3), 4000)
-    draws = np.asarray(jax.vmap(lambda k: target_actions(k, LOGITS, config))(keys))
-    np.testing.assert_array_equal(draws.sum(-1), 1.0)
-    freq = draws.mean(0)
-    if mode == "greedy":
-        np.testing.assert_array_equal(freq, np.eye(5)[np.argmax(LOGITS, -1)])
-    else:
-        np.testing.assert_allclose(freq, jax.nn.softmax(LOGITS, -1), atol=0.03)
-
-
-@pytest.mark.parametrize("mode,eps", [("gumbel", 0.1), ("epsilon_greedy", 0.0),
-                                      ("epsilon_greedy", 0.3)])
-def test_explore_frequencies(mode, eps):
-    # gumbel: softmax(logits); epsilon_greedy: the argmax with 1 - eps + eps / n, every other
-    # action eps / n (agents and envs draw apart)
-    config = TrainConfig().replace(method="maddpg", maddpg_exploration=mode,
-                                   maddpg_epsilon=eps).validate()
+def test_explore_frequencies_follow_softmax_of_the_logits():
+    # acting takes the argmax of a Gumbel-softmax sample: a sample of softmax(logits), the
+    # rows (agents or envs) drawn apart
     keys = jax.random.split(jax.random.key(5), 6000)
-    acts = np.asarray(jax.vmap(lambda k: explore(k, LOGITS, config))(keys))  # [draws, 2]
+    acts = np.asarray(jax.vmap(lambda k: explore(k, LOGITS, 1.0))(keys))  # [draws, 2]
     assert acts.dtype == np.int32
     freq = np.stack([np.bincount(acts[:, r], minlength=5) for r in range(2)]) / len(acts)
-    if mode == "gumbel":
-        expected = np.asarray(jax.nn.softmax(LOGITS, -1))
-    else:
-        expected = np.full((2, 5), eps / 5) + (1 - eps) * np.eye(5)[np.argmax(LOGITS, -1)]
-    np.testing.assert_allclose(freq, expected, atol=0.02)
-    if mode == "epsilon_greedy" and eps > 0:
-        assert (acts[:, 0] != 3).mean() > 0.2  # the rows' coins are drawn apart
-        assert 0.05 < ((acts[:, 0] != 3) & (acts[:, 1] != 4)).mean() < 0.1
+    np.testing.assert_allclose(freq, np.asarray(jax.nn.softmax(LOGITS, -1)), atol=0.02)
+    both = ((acts[:, 0] == 3) & (acts[:, 1] == 4)).mean()
+    np.testing.assert_allclose(both, freq[0, 3] * freq[1, 4], atol=0.02)
 
 
-def test_exploration_settings_are_checked():
-    with pytest.raises(ValueError, match="maddpg_exploration='greedy': allowed gumbel, "
-                                         "epsilon_greedy"):
-        TrainConfig().replace(method="maddpg", maddpg_exploration="greedy").validate()
-    with pytest.raises(ValueError, match=r"maddpg_epsilon=1.5: must be in \[0, 1\]"):
-        TrainConfig().replace(method="maddpg", maddpg_epsilon=1.5).validate()
-
-
-def test_target_actions_setting_is_checked():
-    with pytest.raises(ValueError, match="maddpg_target_actions=.argmax.: allowed sample, greedy, "
-                                         "critic_max"):
-        TrainConfig().replace(method="maddpg", maddpg_target_actions="argmax").validate()
+@pytest.mark.parametrize("option,value", [("critic", "per_action"),
+                                          ("target_actions", "greedy"),
+                                          ("exploration", "epsilon_greedy"),
+                                          ("actor_objective", "expected")])
+def test_removed_switches_are_refused_and_read_when_off(option, value):
+    # they were tried and did not help (docs/notes.md); an older run directory with them off
+    # still reads, in the flat and the nested form
+    with pytest.raises(ValueError, match=f"maddpg_{option}='{value}': this option was removed"):
+        TrainConfig().replace(method="maddpg", **{f"maddpg_{option}": value})
+    nested = TrainConfig(method="maddpg").to_dict()
+    nested["maddpg"] |= {option: value}
+    with pytest.raises(ValueError, match="this option was removed"):
+        TrainConfig.from_dict(nested)
+    off = {"critic": "action_input", "target_actions": "sample", "exploration": "gumbel",
+           "actor_objective": "gumbel"}[option]
+    nested["maddpg"] |= {option: off, "epsilon": 0.3}
+    assert TrainConfig.from_dict(nested) == TrainConfig(method="maddpg")
 
 
 # ----- the learner ------------------------------------------------------------------------------
@@ -265,14 +245,7 @@ SEEING = TINY.replace(net=dataclasses.replace(
     position_scale="grid"))
 
 
-PER_ACTION = SEEING.replace(maddpg_critic="per_action")
-
-
-@pytest.mark.parametrize("config", [TINY, SEEING, PER_ACTION,
-                                    PER_ACTION.replace(maddpg_target_actions="greedy",
-                                                       maddpg_exploration="epsilon_greedy",
-                                                       maddpg_actor_objective="expected")],
-                         ids=["raw", "input-options", "per-action-critic", "greedy"])
+@pytest.mark.parametrize("config", [TINY, SEEING], ids=["raw", "input-options"])
 def test_learner_shapes_and_metrics(config):
     # regression: with the per-agent input options, the evaluation's sampled actions called
     # the actors without the agents' positions (a conv kernel shape error)
@@ -367,107 +340,61 @@ def test_learns_to_collect_berries():
     assert max(evals[-3:]) > untrained + 5.0
 
 
-def _actor_loss_setup(per_action):
+def _actor_loss_setup():
     """A fresh actor and critic (agent 1 of 3) on a random batch: (nets, actor params, critic
-    params, the loss's arguments after the key, the actor's logits in float64)."""
+    params, the loss's arguments after the key, the actor's logits)."""
     from jaxja.agents.feedforward import CentralCritic
     from jaxja.agents.networks import scalar_inputs
     from jaxja.agents.policy import FeedForwardAgents
+    from jaxja.algos.hparams import settings
     from jaxja.algos.maddpg import Nets
 
     cfg = SEEING.net
     rng = np.random.default_rng(5)
     obs = _obs(rng, 6, 3, size=5, k=0)
     agents = FeedForwardAgents(cfg, 3)
-    nets = Nets(agents, CentralCritic(cfg, per_action=per_action), None)
+    nets = Nets(agents, CentralCritic(cfg), None, settings(SEEING.replace(gamma=0.9)))
     scal = scalar_inputs(obs, cfg)  # [B, A, F]
     actions = jax.nn.one_hot(jnp.asarray(rng.integers(0, 7, (6, 3))), cfg.num_actions)
     k1, k2 = jax.random.split(jax.random.key(0))
     actor = agents.model.init(k1, obs.image[:, 0], scal[:, 0], obs.position[:, 0],
                               obs.direction[:, 0])
-    critic = nets.critic.init(k2, obs.image[:, 0], scal, actions, obs.position, obs.direction, 1)
+    critic = nets.critic.init(k2, obs.image[:, 0], scal, actions, obs.position, obs.direction)
     critic = jax.tree.map(lambda x: x + 0.1 * jnp.sign(x + 0.5), critic)  # a non-zero head
-    logits = np.asarray(agents.model.apply(actor, obs.image[:, 0], scal[:, 1],
-                                           obs.position[:, 1], obs.direction[:, 1]), np.float64)
+    logits = agents.model.apply(actor, obs.image[:, 0], scal[:, 1], obs.position[:, 1],
+                                obs.direction[:, 1])
     return nets, actor, critic, (obs.image[:, 0], scal, actions, obs), logits
 
 
-def _softmax(logits):
-    p = np.exp(logits - logits.max(-1, keepdims=True))
-    return p / p.sum(-1, keepdims=True)
-
-
-def test_expected_actor_objective_is_the_policys_mean_of_the_per_action_values():
-    # -sum_k pi(k) q_k + 1e-3 mean(logits^2), q_k the critic at the one-hot own action k
-    # (NumPy from the critic's outputs); no key changes it, while the Gumbel objective's does
+def test_actor_loss_puts_the_own_sampled_action_in_its_critic():
+    # -Q_1(s, a_0, sample_1, a_2) + 1e-3 mean(logits^2): agent 1's buffer action replaced by
+    # the one-hot Gumbel sample of its logits (the key's), the others' kept
     from jaxja.algos.maddpg import LOGIT_REG, actor_loss
 
-    nets, actor, critic, (image, scal, actions, obs), logits = _actor_loss_setup(True)
-    config = PER_ACTION.replace(maddpg_actor_objective="expected").validate()
-    values = np.stack([np.asarray(nets.critic.apply(
-        critic, image, scal, actions.at[:, 1].set(jax.nn.one_hot(k, 7)), obs.position,
-        obs.direction, 1), np.float64) for k in range(7)], -1)  # [B, 7]
-    assert values.std(-1).min() > 1e-4  # the own action matters: the mean is not trivial
-    expected = -(_softmax(logits) * values).sum(-1).mean() + LOGIT_REG * (logits ** 2).mean()
-
-    def loss(cfg, seed):
-        return float(actor_loss(nets, cfg, actor, critic, jnp.int32(1), jax.random.key(seed),
-                                image, scal, actions, obs))
-
+    nets, actor, critic, (image, scal, actions, obs), logits = _actor_loss_setup()
     for seed in range(3):
-        np.testing.assert_allclose(loss(config, seed), expected, rtol=1e-5, atol=1e-6)
-    assert len({loss(PER_ACTION, seed) for seed in range(3)}) > 1  # sampled: keys differ
+        key = jax.random.key(seed)
+        own = gumbel_softmax(key, logits, 1.0)
+        q = nets.critic.apply(critic, image, scal, actions.at[:, 1].set(own), obs.position,
+                              obs.direction)
+        want = -float(q.mean()) + LOGIT_REG * float((logits ** 2).mean())
+        got = float(actor_loss(nets, actor, critic, jnp.int32(1), key, image, scal, actions,
+                               obs))
+        np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-6)
+    grad = jax.grad(actor_loss, argnums=1)(nets, actor, critic, jnp.int32(1),
+                                            jax.random.key(0), image, scal, actions, obs)
+    assert any(float(jnp.abs(g).max()) > 0 for g in jax.tree.leaves(grad))  # straight through
 
 
-def test_expected_actor_objective_needs_per_action_critics():
-    with pytest.raises(ValueError, match="maddpg_actor_objective='expected' needs "
-                                         "maddpg_critic='per_action'"):
-        TrainConfig().replace(method="maddpg", maddpg_actor_objective="expected").validate()
-    with pytest.raises(ValueError, match="maddpg_actor_objective='mean': allowed gumbel, "
-                                         "expected"):
-        TrainConfig().replace(method="maddpg", maddpg_actor_objective="mean").validate()
-
-
-def test_per_action_critic_is_linear_in_the_own_action_and_ignores_it_as_input():
-    # Q_i(s, a) = sum_k a_i[k] q_ik(s, a_-i): the values of the one-hot own actions are the
-    # head's outputs, a relaxed own action gets their mix, and the others' actions matter
-    from jaxja.agents.feedforward import CentralCritic
-    from jaxja.agents.networks import scalar_inputs
-
-    cfg = SEEING.net
-    rng = np.random.default_rng(6)
-    obs = _obs(rng, 5, 3, size=5, k=0)
-    scal = scalar_inputs(obs, cfg)
-    critic = CentralCritic(cfg, per_action=True)
-    acts = jax.nn.one_hot(jnp.asarray(rng.integers(0, 7, (5, 3))), 7)
-    params = critic.init(jax.random.key(0), obs.image[:, 0], scal, acts, obs.position,
-                         obs.direction, 1)
-    params = jax.tree.map(lambda x: x + 0.1 * jnp.sign(x + 0.5), params)  # a non-zero head
-
-    def q(a, agent=1):
-        return np.asarray(critic.apply(params, obs.image[:, 0], scal, a, obs.position,
-                                       obs.direction, agent))
-
-    values = np.stack([q(acts.at[:, 1].set(jax.nn.one_hot(k, 7))) for k in range(7)], -1)
-    assert np.abs(values.std(-1)).min() > 1e-4  # the own action changes the value
-    mix = jax.nn.softmax(jnp.asarray(rng.normal(size=(5, 7))), -1)
-    np.testing.assert_allclose(q(acts.at[:, 1].set(mix)), (values * np.asarray(mix)).sum(-1),
-                               rtol=1e-5, atol=1e-6)
-    other = acts.at[:, 0].set(jnp.roll(acts[:, 0], 1, axis=-1))
-    assert not np.allclose(q(other), q(acts))  # another agent's action is an input
-    # with agent 0 as the own agent, agent 1's action becomes an input instead
-    assert not np.allclose(q(acts, agent=0), q(acts, agent=1))
-
-
-def test_critic_max_targets_bootstrap_from_the_own_best_next_action():
-    # y_i = r_i + gamma * max_k Q'_i(s', k; the others' target-actor argmax), the values
-    # computed here one own action at a time; greedy targets take the own actor's argmax
+def test_targets_bootstrap_from_the_target_actors_samples_and_target_critics():
+    # y_i = r_i + gamma * Q'_i(s', a'), a' the hard Gumbel samples of the target actors (one
+    # draw for all of them), computed here one critic at a time
     from types import SimpleNamespace
 
     from jaxja.agents.networks import scalar_inputs
     from jaxja.algos.maddpg import targets_of
 
-    nets, actor, critic, (image, scal, actions, obs), _ = _actor_loss_setup(True)
+    nets, actor, critic, (image, scal, actions, obs), _ = _actor_loss_setup()
     rng = np.random.default_rng(9)
     num_agents, batch_size = 3, image.shape[0]
     stack = lambda p: jax.tree.map(  # noqa: E731
@@ -479,22 +406,16 @@ def test_critic_max_targets_bootstrap_from_the_own_best_next_action():
                                     jnp.asarray(rewards), {"final_obs": nxt, "terminated":
                                                            jnp.zeros((batch_size,), bool)})
     discount, key = jnp.full((batch_size,), 0.9), jax.random.key(0)
-    cfg = PER_ACTION.replace(maddpg_target_actions="critic_max").validate()
-    y = np.asarray(targets_of(nets, cfg, st, batch, discount, key))
+    y = np.asarray(targets_of(nets, st, batch, discount, key))
     n_img, n_scal = batch.next_obs.image, scalar_inputs(batch.next_obs, SEEING.net)
-    greedy = jax.nn.one_hot(jnp.argmax(nets.agents.logits(
-        st.target_actor_params, n_img, n_scal.swapaxes(0, 1),
-        batch.next_obs.position.swapaxes(0, 1), batch.next_obs.direction.swapaxes(0, 1)),
-        -1), 7).swapaxes(0, 1)  # [B, A, n]
+    next_logits = nets.agents.logits(st.target_actor_params, n_img, n_scal.swapaxes(0, 1),
+                                     batch.next_obs.position.swapaxes(0, 1),
+                                     batch.next_obs.direction.swapaxes(0, 1))  # [A, B, n]
+    sampled = gumbel_softmax(key, next_logits, 1.0).swapaxes(0, 1)  # [B, A, n]
     for i in range(num_agents):
         params = jax.tree.map(lambda x, i=i: x[i], st.target_critic_params)
-        values = np.stack([np.asarray(nets.critic.apply(
-            params, n_img, n_scal, greedy.at[:, i].set(jax.nn.one_hot(k, 7)),
-            batch.next_obs.position, batch.next_obs.direction, i)) for k in range(7)], -1)
-        np.testing.assert_allclose(y[i], rewards[:, i] + 0.9 * values.max(-1), rtol=1e-5,
-                                   atol=1e-6)
-    y_greedy = np.asarray(targets_of(nets, PER_ACTION.replace(maddpg_target_actions="greedy"),
-                                     st, batch, discount, key))
-    assert (y_greedy <= y + 1e-6).all() and not np.allclose(y_greedy, y)
-    with pytest.raises(ValueError, match="maddpg_target_actions='critic_max' needs"):
-        SEEING.replace(maddpg_target_actions="critic_max").validate()
+        q = np.asarray(nets.critic.apply(params, n_img, n_scal, sampled,
+                                         batch.next_obs.position, batch.next_obs.direction))
+        np.testing.assert_allclose(y[i], rewards[:, i] + 0.9 * q, rtol=1e-5, atol=1e-6)
+    other = np.asarray(targets_of(nets, st, batch, discount, jax.random.key(1)))
+    assert not np.allclose(other, y)  # the key draws the next actions

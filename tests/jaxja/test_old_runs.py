@@ -37,7 +37,8 @@ def test_the_old_config_has_flat_keys_and_reads_into_the_nested_settings():
     assert (seeds, seed) == (2, 0)
     assert config.maddpg.batch_size == 1024 and config.maddpg.lr == flat["maddpg_lr"]
     assert config.method == "ippo" and config.total_steps == 256
-    assert config.maddpg.critic == flat["maddpg_critic"]
+    assert flat["maddpg_critic"] == "action_input"  # removed since, off: read
+    assert not hasattr(config.maddpg, "critic")
     assert TrainConfig.from_dict(config.to_dict()) == config  # the new form round-trips
 
 

@@ -9,6 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from jaxja.algos.hparams import settings
 from jaxja.algos.learner import training_env
 from jaxja.algos.ppo import add_bonus, collect_trajectory, make_ppo, ppo_optimizer, ppo_update
 from jaxja.config import preset
@@ -47,8 +48,9 @@ def one_update():
                       "ja_beta0": tiny(method="ja", beta_max=0.0)}.items():
         learner = make_ppo(cfg)
         state = jax.jit(learner.init)(jax.random.PRNGKey(3))
-        update = lambda s, lr=learner: ppo_update(training_env(lr.env), lr.agents,
-                                                  ppo_optimizer(lr.config), lr.config, s)
+        hs = settings(learner.config)
+        update = lambda s, lr=learner, hs=hs: ppo_update(training_env(lr.env), lr.agents,
+                                                         ppo_optimizer(hs), lr.config, hs, s)
         new, metrics = jax.jit(update)(state)
         out[name] = (state, new, metrics)
     return out
@@ -73,8 +75,8 @@ def test_train_rewards_add_beta_times_the_bonus():
     learner = make_ppo(tiny(method="ja", beta_warmup_steps=1000, beta_max=0.5))
     state = jax.jit(learner.init)(jax.random.PRNGKey(0))
     _, traj = jax.jit(rollout(learner))(state)
-    rewards, r_ja_mean, div, top, entropy, beta = add_bonus(learner.config, traj,
-                                                            jnp.int32(500))
+    rewards, r_ja_mean, div, top, entropy, beta = add_bonus(
+        learner.config, settings(learner.config), traj, jnp.int32(500))
     cells = np.prod(traj.maps.shape[-2:])
     assert 0.0 <= float(top) <= 1.0 and 0.0 < float(entropy) <= np.log(cells) + 1e-5
     assert float(beta) == pytest.approx(0.25)
