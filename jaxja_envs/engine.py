@@ -22,7 +22,7 @@ from jax.experimental import checkify
 
 from jaxja_envs import cells, layout, rng, rules, spaces
 from jaxja_envs import constants as C
-from jaxja_envs.rules import Events, direction_vector  # noqa: F401  (the envs' imports)
+from jaxja_envs.rules import Events
 from jaxja_envs.types import EnvState, Observation
 
 

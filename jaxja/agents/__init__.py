@@ -1,6 +1,6 @@
 """Networks: the paper's attention agent, the conv-LSTM baseline and their building blocks."""
 
-from jaxja.agents.conv import CONV_IMPLS, Conv3x3, conv3x3_same, patches3x3
+from jaxja.agents.conv import Conv3x3, conv3x3_same, patches3x3
 from jaxja.agents.networks import (
     AttentionActorCritic,
     ConvLSTMActorCritic,
@@ -11,7 +11,6 @@ from jaxja.agents.spatial_basis import spatial_basis
 from jaxja.config.net import NetConfig
 
 __all__ = [
-    "CONV_IMPLS",
     "AttentionActorCritic",
     "Conv3x3",
     "ConvLSTMActorCritic",

@@ -40,32 +40,18 @@ def jsd(p: jax.Array, q: jax.Array, eps: float = EPS) -> jax.Array:
     return 0.5 * kl(p, m, eps) + 0.5 * kl(q, m, eps)
 
 
-def clipped_maps(
-    logits_or_maps: jax.Array, threshold: float = CLIP_THRESHOLD, from_logits: bool = False
-) -> jax.Array:
-    """Maps for the clipped JSD: small attention entries dropped, then renormalised.
-
-    from_logits=True (the paper's definition): per-head attention logits [..., H, W] below the
-      absolute `threshold` are set to -inf before the softmax over the last two axes. The
-      largest logit of a map is always kept, so a map never becomes empty.
-    from_logits=False (what the agents return: softmax weights): entries below
-      `threshold * max(map)` are zeroed and the map is renormalised. For a per-head softmax map
-      this is exactly the logit clipping above with the threshold max_logit + ln(threshold),
-      i.e. a threshold relative to the map's peak. For the paper's variant pass the per-head
-      weights and average over heads afterwards: mean_attention(clipped_maps(att)).
-    For the bonus only: the weights used by the network are unchanged.
+def clipped_maps(maps: jax.Array, threshold: float = CLIP_THRESHOLD) -> jax.Array:
+    """Maps [..., H, W] (softmax weights) for the clipped JSD: entries below
+    `threshold * max(map)` zeroed and the map renormalised. For a per-head softmax map this is
+    the paper's definition, logits below a threshold set to -inf before the softmax, with the
+    threshold max_logit + ln(threshold): relative to the map's peak. For the paper's variant
+    pass the per-head weights and average over heads afterwards:
+    mean_attention(clipped_maps(att)). For the bonus only: the network's weights are unchanged.
     """
-    x = logits_or_maps
-    peak = x.max(axis=(-2, -1), keepdims=True)
-    if from_logits:
-        keep = x >= jnp.minimum(threshold, peak)
-        # exp(-inf) for the clipped cells, written as a select so no inf or nan reaches grads;
-        # shifting by the (kept) peak keeps exp <= 1 and the sum >= 1.
-        e = jnp.where(keep, jnp.exp(x - jax.lax.stop_gradient(peak)), 0.0)
-        return e / _sum_map(e)[..., None, None]
-    kept = jnp.where(x >= threshold * peak, x, 0.0)
+    peak = maps.max(axis=(-2, -1), keepdims=True)
+    kept = jnp.where(maps >= threshold * peak, maps, 0.0)
     total = _sum_map(kept)[..., None, None]
-    return kept / jnp.maximum(total, jnp.finfo(x.dtype).tiny)
+    return kept / jnp.maximum(total, jnp.finfo(maps.dtype).tiny)
 
 
 def _check_kind(kind: str) -> None:

@@ -1,22 +1,15 @@
-"""3x3 'same' convolution in two formulations with the same parameters and the same numbers.
+"""3x3 'same' convolution as 9 shifted copies with zero padding, then one matmul.
 
-XLA:CPU runs a real convolution (and its gradient) many times slower inside a `lax.scan` body
-than at top level, and the training loop is a nested scan. The "patches" formulation (9 shifted
-copies with zero padding, then one matmul) is fast everywhere, so it is the default; "conv"
-(`lax.conv_general_dilated`) stays as the reference the tests compare against.
+XLA:CPU runs a real convolution (and its gradient) about 20-30x slower inside a `lax.scan`
+body than at top level, and the training loop is a nested scan; this formulation is fast
+everywhere. The tests compare it with `lax.conv_general_dilated` (tests/jaxja/conv_reference.py).
 """
 
 from __future__ import annotations
 
-from typing import Literal
-
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
-
-from jaxja.config.net import CONV_IMPLS
-
-ConvImpl = Literal["patches", "conv"]
 
 
 def patches3x3(x: jax.Array) -> jax.Array:
@@ -31,33 +24,14 @@ def patches3x3(x: jax.Array) -> jax.Array:
     return jnp.concatenate(shifted, axis=-1)
 
 
-def conv3x3_same(
-    x: jax.Array,
-    kernel: jax.Array,
-    bias: jax.Array | None = None,
-    impl: ConvImpl = "patches",
-) -> jax.Array:
+def conv3x3_same(x: jax.Array, kernel: jax.Array, bias: jax.Array | None = None) -> jax.Array:
     """Stride-1, zero-padded 3x3 cross-correlation. x [..., H, W, Cin], kernel [3, 3, Cin, Cout]."""
     if kernel.shape[:2] != (3, 3) or kernel.shape[2] != x.shape[-1]:
         raise ValueError(
             f"kernel must be [3, 3, Cin={x.shape[-1]}, Cout], got {tuple(kernel.shape)}"
         )
     cin, cout = kernel.shape[2], kernel.shape[3]
-    if impl == "patches":
-        y = patches3x3(x) @ kernel.reshape(9 * cin, cout).astype(x.dtype)
-    elif impl == "conv":
-        lead = x.shape[:-3]
-        flat = x.reshape((-1,) + x.shape[-3:])
-        y = jax.lax.conv_general_dilated(
-            flat,
-            kernel.astype(x.dtype),
-            window_strides=(1, 1),
-            padding="SAME",
-            dimension_numbers=("NHWC", "HWIO", "NHWC"),
-        )
-        y = y.reshape(lead + y.shape[1:])
-    else:
-        raise ValueError(f"impl must be one of {CONV_IMPLS}, got {impl!r}")
+    y = patches3x3(x) @ kernel.reshape(9 * cin, cout).astype(x.dtype)
     if bias is not None:
         y = y + bias.astype(y.dtype)
     return y
@@ -74,7 +48,6 @@ class Conv3x3(nn.Module):
     """
 
     features: int
-    impl: ConvImpl = "patches"
     kernel_init: nn.initializers.Initializer = nn.initializers.lecun_normal()
     bias_init: nn.initializers.Initializer = nn.initializers.zeros_init()
 
@@ -85,6 +58,6 @@ class Conv3x3(nn.Module):
         kernel = self.param("kernel", self.kernel_init, (3, 3, cin, self.features))
         bias = self.param("bias", self.bias_init, (self.features,))
         if more is None:
-            return conv3x3_same(x, kernel, bias, impl=self.impl)
-        y = conv3x3_same(x, kernel[:, :, :cx], impl=self.impl)
+            return conv3x3_same(x, kernel, bias)
+        y = conv3x3_same(x, kernel[:, :, :cx])
         return y + (more @ kernel[:, :, cx:].reshape(-1, self.features) + bias)

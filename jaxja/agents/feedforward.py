@@ -39,7 +39,7 @@ class _ImageTorso(nn.Module):
         # raw codes / 10 (default) or one-hot cells (NetConfig.image_encoding)
         x = shared_channels(cfg, image)
         lead = x.shape[:-3]
-        feats = nn.relu(Conv3x3(cfg.conv_filters, cfg.conv_impl, name="conv")(x, own))
+        feats = nn.relu(Conv3x3(cfg.conv_filters, name="conv")(x, own))
         feats = feats.reshape(lead + (-1,))
         return nn.relu(nn.Dense(cfg.attention_dim, kernel_init=_HIDDEN_INIT, name="embed")(feats))
 

@@ -28,24 +28,8 @@ from jaxja_envs.rules import direction_vector
 NUM_STATES = 4  # door: open 0, closed 1, locked 2; agent: its direction 0-3
 
 
-def image_channels(cfg: Any) -> int:
-    """How many channels `encode_image` returns."""
-    n = 3 if cfg.image_encoding == "raw" else C.NUM_TYPES + C.NUM_COLORS + NUM_STATES
-    return n + int(cfg.own_cell_channel) + 2 * int(cfg.relative_coords)
-
-
 def _needs_agent(cfg: Any) -> bool:
     return cfg.own_cell_channel or cfg.relative_coords
-
-
-def encode_image(cfg: Any, image: jax.Array, position: jax.Array | None = None,
-                 direction: jax.Array | None = None) -> jax.Array:
-    """uint8 [..., H, W, 3] (+ position int [..., 2] as (x, y), direction int [...]) ->
-    float32 [..., H, W, image_channels(cfg)]: `shared_channels` then `agent_channels`."""
-    shared = shared_channels(cfg, image)
-    own = agent_channels(cfg, image.shape[-3:-1], position, direction)
-    return shared if own is None else jnp.concatenate(
-        [shared, jnp.broadcast_to(own, shared.shape[:-1] + own.shape[-1:])], axis=-1)
 
 
 def shared_channels(cfg: Any, image: jax.Array) -> jax.Array:
@@ -60,17 +44,11 @@ def shared_channels(cfg: Any, image: jax.Array) -> jax.Array:
                            axis=-1)
 
 
-def agent_channels(cfg: Any, grid: tuple[int, int], position: jax.Array | None,
-                   direction: jax.Array | None) -> jax.Array | None:
-    """The channels that depend on the agent (own cell, relative coordinates) for a grid
-    (H, W): float32 [..., H, W, k], or None when the config asks for none."""
-    return _agent_features(cfg, grid, position, direction, jnp.zeros((1,), jnp.int32),
-                           jnp.zeros((1,), jnp.int32))
-
-
 def agent_patches(cfg: Any, grid: tuple[int, int], position: jax.Array | None,
                   direction: jax.Array | None) -> jax.Array | None:
-    """`patches3x3` of `agent_channels`, [..., H, W, 9 * k] in its channel order, made in
+    """The channels that depend on the agent (own cell, relative coordinates) as their 3x3
+    patches, the layout `patches3x3` gives: [..., H, W, 9 * k], or None when the config asks
+    for none. Made in
     one elementwise pass (no padded copies): the agent's channels at each cell's 9
     neighbours, zero outside the grid."""
     offsets = jnp.array([-1, 0, 1], jnp.int32)

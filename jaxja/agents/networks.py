@@ -205,7 +205,7 @@ class _AttentionTower(nn.Module):
         cfg = self.cfg
         image, own = _image(obs, cfg)
         t, b, hgt, wid = image.shape[:4]
-        feats = nn.relu(Conv3x3(cfg.conv_filters, cfg.conv_impl, name="conv")(image, own))
+        feats = nn.relu(Conv3x3(cfg.conv_filters, name="conv")(image, own))
         basis = jnp.asarray(spatial_basis(hgt, wid, cfg.basis_depth))
 
         def heads_first(x: jax.Array) -> jax.Array:  # [T,B,H,W,m*d] -> [T,B,m,H*W,d]
@@ -239,7 +239,7 @@ class _ConvLSTMTower(nn.Module):
         cfg = self.cfg
         image, own = _image(obs, cfg)
         t, b = image.shape[:2]
-        feats = nn.relu(Conv3x3(cfg.conv_filters, cfg.conv_impl, name="conv")(image, own))
+        feats = nn.relu(Conv3x3(cfg.conv_filters, name="conv")(image, own))
         feats = feats.reshape(t, b, -1)
         emb = nn.relu(nn.Dense(cfg.attention_dim, kernel_init=_HIDDEN_INIT, name="embed")(feats))
         scalars = nn.Dense(cfg.scalar_fc, name="scalar_fc")(scalar_inputs(obs, cfg))

@@ -7,9 +7,10 @@ import dataclasses
 from jaxja.config.flags import check_fields, setting
 
 # The allowed values, here so that the settings need nothing above them (jaxja/agents reads them).
-CONV_IMPLS: tuple[str, ...] = ("patches", "conv")
 IMAGE_ENCODINGS = ("raw", "onehot")
 POSITION_SCALES = ("ten", "grid")
+# Options of earlier versions, removed, with the value an older run directory may hold.
+REMOVED = {"conv_impl": "patches"}  # "conv" was a reference 20-30x slower in scans
 
 
 @dataclasses.dataclass(frozen=True)
@@ -24,8 +25,6 @@ class NetConfig:
     fc_sizes: tuple[int, ...] = setting((64, 64), "FC layers after the LSTM, e.g. 64,64",
                                         bound="ints>=1")
     num_actions: int = setting(7, "actions of the policy", bound="int>=2")
-    conv_impl: str = setting("patches", "conv formulation (patches: fast inside scans on CPU)",
-                             CONV_IMPLS)
     # True: fully unrolled (benchmarks count FLOPs so)
     scan_unroll: int | bool = setting(1, "unroll of the recurrent time scan")
     # Input options (jaxja/agents/inputs.py); the defaults are the paper's / original's inputs.

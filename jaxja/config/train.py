@@ -10,6 +10,7 @@ from typing import Any
 import jaxja_envs
 from jaxja.config.flags import check_fields, setting
 from jaxja.config.maddpg import PREFIX, MaddpgConfig, split_flat
+from jaxja.config.net import REMOVED as NET_REMOVED
 from jaxja.config.net import NetConfig
 
 METHODS = ("ippo", "attention", "ja", "maddpg")
@@ -173,6 +174,11 @@ class TrainConfig:
                for k, v in net.items()}
         if isinstance(d.get("expert_agents"), list):
             d["expert_agents"] = tuple(d["expert_agents"])
+        for key, off in NET_REMOVED.items():  # older files: removed options, off
+            if net.get(key, off) != off:
+                raise ValueError(f"net.{key}={net[key]!r}: this option was removed; only "
+                                 f"{off!r} is read")
+            net.pop(key, None)
         _check_fields(NetConfig, net, "net.")
         _check_fields(MaddpgConfig, maddpg, "maddpg.")
         _check_fields(cls, d)

@@ -63,8 +63,8 @@ def random_params(net: type, size: int = SIZE, k: int = K, seed: int = 0, lead=(
 
 
 @functools.cache
-def jitted_apply(net: type, conv_impl: str = "patches"):
-    return jax.jit(net(dataclasses.replace(CFG, conv_impl=conv_impl)).apply)
+def jitted_apply(net: type):
+    return jax.jit(net(CFG).apply)
 
 
 def assert_tree_close(a, b, atol: float = 1e-5) -> None:
@@ -228,11 +228,19 @@ def test_vmap_over_stacked_agents_and_inside_scan(net: type) -> None:
 
 
 @pytest.mark.parametrize("net", NETS)
-def test_conv_impls_agree_and_gradients_are_finite(net: type) -> None:
+def test_the_patches_conv_agrees_with_lax_conv_and_gradients_are_finite(net: type,
+                                                                         monkeypatch) -> None:
+    from jaxja.agents import conv
+    from tests.jaxja.conv_reference import lax_conv3x3_same
+
     params, obs = random_params(net), make_obs(0)
     carry, starts = random_carry(1), jnp.zeros((T, B), bool).at[1, 1].set(True)
     patches = jitted_apply(net)(params, carry, obs, starts)
-    assert_tree_close(patches, jitted_apply(net, "conv")(params, carry, obs, starts))
+    monkeypatch.setattr(conv, "conv3x3_same", lax_conv3x3_same)  # the reference, inside
+    reference = jax.jit(net(CFG).apply)
+    assert "convolution" in reference.lower(params, carry, obs, starts).as_text()
+    assert_tree_close(patches, reference(params, carry, obs, starts))
+    monkeypatch.undo()
 
     def loss(p):
         _, (logits, value, _) = net(CFG).apply(p, carry, obs, starts)
@@ -251,7 +259,6 @@ def test_conv_impls_agree_and_gradients_are_finite(net: type) -> None:
         ("basis_depth", 6),
         ("num_actions", 1),
         ("fc_sizes", (8, 0)),
-        ("conv_impl", "fft"),
         ("lstm_size", 2.5),
     ],
 )
@@ -283,7 +290,6 @@ def test_defaults_are_the_papers() -> None:
     cfg = NetConfig().validate()
     assert (cfg.conv_filters, cfg.num_heads, cfg.head_dim, cfg.basis_depth) == (64, 4, 16, 8)
     assert (cfg.scalar_fc, cfg.lstm_size, cfg.fc_sizes, cfg.num_actions) == (5, 64, (64, 64), 7)
-    assert cfg.conv_impl == "patches"
 
 
 def test_keys_and_values_are_dense_layers_over_features_and_basis() -> None:

@@ -71,22 +71,14 @@ def test_clipped_maps_match_numpy() -> None:
     for i in range(2):
         np.testing.assert_allclose(out[i], clip_np(w[i], 0.5), rtol=1e-5, atol=1e-7)
     assert (np.asarray(out) == 0).any()
-    # from logits (the paper's definition): below the threshold -> -inf before the softmax
-    logits = np.random.default_rng(4).normal(size=(2, 4, 4)).astype(np.float32)
-    out = clipped_maps(logits, 0.3, from_logits=True)
+    # the paper's definition, in NumPy: logits below an absolute threshold -> -inf before the
+    # softmax; relative weight clipping is it at the threshold (max logit + ln 0.4)
+    logits = np.random.default_rng(4).normal(size=(2, 4, 4)).astype(np.float64)
+    w = jax.nn.softmax(jnp.asarray(logits, jnp.float32).reshape(2, -1)).reshape(2, 4, 4)
     for i in range(2):
-        e = np.where(logits[i] >= 0.3, np.exp(logits[i].astype(np.float64)), 0.0)
-        np.testing.assert_allclose(out[i], e / e.sum(), rtol=1e-5, atol=1e-7)
-    # a map with every logit under the threshold keeps its peak
-    out = clipped_maps(logits - 100.0, 0.3, from_logits=True)
-    np.testing.assert_allclose(out.sum(axis=(-2, -1)), 1.0, rtol=1e-6)
-    assert (np.asarray(out).reshape(2, -1).argmax(-1) == logits.reshape(2, -1).argmax(-1)).all()
-    # relative weight clipping is logit clipping at (max logit + ln threshold)
-    w = jax.nn.softmax(jnp.asarray(logits).reshape(2, -1)).reshape(2, 4, 4)
-    shifted = logits - logits.max(axis=(-2, -1), keepdims=True) - math.log(0.4)
-    np.testing.assert_allclose(
-        clipped_maps(w, 0.4), clipped_maps(shifted, 0.0, from_logits=True), rtol=1e-5, atol=1e-7
-    )
+        threshold = logits[i].max() + math.log(0.4)
+        e = np.where(logits[i] >= threshold, np.exp(logits[i]), 0.0)
+        np.testing.assert_allclose(clipped_maps(w, 0.4)[i], e / e.sum(), rtol=1e-5, atol=1e-7)
 
 
 def test_clipped_jsd_matches_numpy() -> None:
@@ -114,8 +106,8 @@ def test_finite_values_and_gradients_with_zeros(kind: str) -> None:
 
     assert np.isfinite(jax.jit(jax.grad(from_logits))(logits)).all()
 
-    def clipped(x):
-        return jsd(*clipped_maps(x.reshape(2, 3, 3), 0.0, from_logits=True))
+    def clipped(x):  # sharp softmax maps, most entries clipped
+        return jsd(*clipped_maps(jax.nn.softmax(x).reshape(2, 3, 3), 0.5))
 
     assert np.isfinite(jax.jit(jax.grad(clipped))(logits[:2])).all()
 

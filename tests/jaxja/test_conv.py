@@ -3,9 +3,11 @@ import numpy as np
 import pytest
 
 from jaxja.agents.conv import Conv3x3, conv3x3_same, patches3x3
+from tests.jaxja.conv_reference import lax_conv3x3_same
 
 # one compiled program per shape instead of op-by-op dispatch: keeps the tests fast
-_conv = jax.jit(conv3x3_same, static_argnames="impl")
+_conv = jax.jit(conv3x3_same)
+_reference = jax.jit(lax_conv3x3_same)
 
 
 @pytest.mark.parametrize(
@@ -17,8 +19,8 @@ def test_patches_equal_lax_conv(lead: tuple, hw: tuple, cin: int, cout: int) -> 
     x = rng.normal(size=lead + hw + (cin,)).astype(np.float32)
     kernel = rng.normal(size=(3, 3, cin, cout)).astype(np.float32)
     bias = rng.normal(size=(cout,)).astype(np.float32)
-    ref = _conv(x, kernel, bias, impl="conv")
-    out = _conv(x, kernel, bias, impl="patches")
+    ref = _reference(x, kernel, bias)
+    out = _conv(x, kernel, bias)
     assert out.shape == lead + hw + (cout,)
     np.testing.assert_allclose(out, ref, atol=1e-5, rtol=1e-5)
 
@@ -32,31 +34,29 @@ def test_against_numpy_loop() -> None:
     for r in range(4):
         for c in range(5):
             ref[r, c] = np.einsum("ijk,ijko->o", xp[r : r + 3, c : c + 3], kernel)
-    for impl in ("patches", "conv"):
-        np.testing.assert_allclose(_conv(x, kernel, impl=impl), ref, atol=1e-5)
+    for conv in (_conv, _reference):
+        np.testing.assert_allclose(conv(x, kernel), ref, atol=1e-5)
 
 
-def test_bad_impl_and_kernel() -> None:
+def test_bad_kernel() -> None:
     x = np.zeros((4, 4, 3), np.float32)
-    with pytest.raises(ValueError, match="impl"):
-        conv3x3_same(x, np.zeros((3, 3, 3, 2), np.float32), impl="fft")
     with pytest.raises(ValueError, match="kernel"):
         conv3x3_same(x, np.zeros((3, 3, 2, 2), np.float32))
 
 
-def test_module_impls_share_params_and_numbers() -> None:
+def test_the_module_is_the_reference_conv_with_its_params() -> None:
     rng = np.random.default_rng(3)
     x = rng.uniform(size=(2, 3, 6, 6, 3)).astype(np.float32)
-    patches, conv = Conv3x3(8, "patches"), Conv3x3(8, "conv")
+    layer = Conv3x3(8)
     # shapes only (eval_shape): compiling the random init would cost seconds
-    shapes = jax.eval_shape(patches.init, jax.random.key(4), x)
-    assert shapes == jax.eval_shape(conv.init, jax.random.key(4), x)
+    shapes = jax.eval_shape(layer.init, jax.random.key(4), x)
     assert shapes["params"]["kernel"].shape == (3, 3, 3, 8)
     assert shapes["params"]["bias"].shape == (8,)
     params = jax.tree.map(lambda s: rng.normal(size=s.shape).astype(np.float32), shapes)
     np.testing.assert_allclose(
-        jax.jit(patches.apply)(params, x), jax.jit(conv.apply)(params, x), atol=1e-5, rtol=1e-5
-    )
+        jax.jit(layer.apply)(params, x),
+        _reference(x, params["params"]["kernel"], params["params"]["bias"]), atol=1e-5,
+        rtol=1e-5)
 
 
 def test_module_init_is_lecun_normal_and_zero_bias() -> None:
@@ -67,13 +67,12 @@ def test_module_init_is_lecun_normal_and_zero_bias() -> None:
     assert 0.8 / 6.0 < std < 1.2 / 6.0  # lecun: std = 1 / sqrt(fan_in = 3 * 3 * 4)
 
 
-@pytest.mark.parametrize("impl", ["patches", "conv"])
-def test_two_part_call_is_the_conv_of_the_concatenation(impl) -> None:
+def test_two_part_call_is_the_conv_of_the_concatenation() -> None:
     # conv(x, patches3x3(more)) == conv(concat(x, more)) with the same kernel and bias
     rng = np.random.default_rng(5)
     x = rng.uniform(size=(2, 5, 7, 4)).astype(np.float32)
     more = rng.uniform(size=(2, 5, 7, 3)).astype(np.float32)
-    layer = Conv3x3(6, impl)
+    layer = Conv3x3(6)
     both = np.concatenate([x, more], -1)
     params = jax.tree.map(lambda s: rng.normal(size=s.shape).astype(np.float32),
                           jax.eval_shape(layer.init, jax.random.key(0), both))

@@ -9,8 +9,8 @@ import pytest
 
 import jaxja_envs
 from jaxja.agents import AttentionActorCritic, ConvLSTMActorCritic, NetConfig
-from jaxja.agents.inputs import encode_image, image_channels
 from jaxja.agents.networks import scalar_inputs
+from tests.jaxja.inputs_reference import agent_channels, encode_image, image_channels
 
 TINY = NetConfig(conv_filters=4, num_heads=1, head_dim=4, basis_depth=4, scalar_fc=2,
                  lstm_size=8, fc_sizes=(8,))
@@ -180,7 +180,7 @@ def test_central_critic_reads_every_agents_channels():
     # agent's own channels (agent-major), with the same parameters: it sees all observations
     from jaxja.agents.conv import conv3x3_same
     from jaxja.agents.feedforward import CentralCritic
-    from jaxja.agents.inputs import agent_channels, shared_channels
+    from jaxja.agents.inputs import shared_channels
 
     _, obs = _obs(5)
     A = obs.position.shape[0]

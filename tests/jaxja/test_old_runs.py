@@ -60,3 +60,14 @@ def test_the_old_run_resumes_to_the_older_versions_metrics(tmp_path):
     assert _rows(run_dir / "metrics.csv") == old_rows  # chunk 2 recomputed, bitwise
     result = evaluate_run(run_dir, episodes=2)
     assert result["env_steps"] == 256 and len(result["per_seed"]["eval_return"]) == 2
+
+
+def test_a_removed_net_option_reads_when_off_and_is_refused_when_on():
+    """`conv_impl` ("conv": a reference 20-30x slower in scans) was removed; older config
+    files recorded "patches"."""
+    d = TrainConfig().to_dict()
+    d["net"]["conv_impl"] = "patches"
+    assert TrainConfig.from_dict(d) == TrainConfig()
+    d["net"]["conv_impl"] = "conv"
+    with pytest.raises(ValueError, match="net.conv_impl='conv': this option was removed"):
+        TrainConfig.from_dict(d)
