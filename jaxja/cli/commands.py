@@ -243,16 +243,10 @@ def _run_layout(args: argparse.Namespace) -> tuple[int, int, int | None]:
     (run.json, config.json), when they read."""
     if not args.resume:
         return args.seeds, args.env_devices or 1, args.devices
-    out = pathlib.Path(args.out)
-    try:
-        meta = json.loads((out / "run.json").read_text())
-        seeds, devices = int(meta["num_seeds"]), _recorded(meta, out / "run.json")
-    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+    found = rundir.RunDir(args.out).layout()
+    if found is None:
         return 1, 1, args.devices  # the run's own checks will name what is wrong
-    try:
-        env_devices = int(json.loads((out / "config.json").read_text()).get("env_devices", 1))
-    except (OSError, ValueError, TypeError, AttributeError):
-        env_devices = 1
+    seeds, env_devices, devices = found
     return seeds, env_devices, args.devices if args.devices is not None else devices
 
 
@@ -261,21 +255,13 @@ def _sweep_layout(args: argparse.Namespace) -> tuple[int, int, int | None]:
     its sweep.json's."""
     if not args.resume:
         return args.seeds, args.env_devices or 1, args.devices
-    try:
-        path = pathlib.Path(args.out) / "sweep.json"
-        found = json.loads(path.read_text())
-        devices = args.devices if args.devices is not None else _recorded(found, path)
-        return int(found["num_seeds"]), int(found["config"].get("env_devices", 1)), devices
-    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+    from jaxja.run.sweep import recorded_layout
+
+    found = recorded_layout(args.out)
+    if found is None:
         return args.seeds, 1, args.devices  # the sweep's own checks will name what is wrong
-
-
-def _recorded(meta: dict[str, Any], path: pathlib.Path) -> int | None:
-    """The seed devices `path` records, or None (the run's own checks name a bad value)."""
-    try:
-        return rundir.check_devices(meta.get("devices"), path)
-    except rundir.RunDirError:
-        return None
+    seeds, env_devices, devices = found
+    return seeds, env_devices, args.devices if args.devices is not None else devices
 
 
 def _train_config(args: argparse.Namespace) -> TrainConfig:
@@ -393,13 +379,11 @@ def _reproduce(args: argparse.Namespace) -> None:
 
 def _plot(args: argparse.Namespace) -> None:
     from jaxja.figures.curves import plot_runs
-    from jaxja.run.rundir import read_metrics
+    from jaxja.run.rundir import RunDir
 
     runs = {}
-    for r in args.runs:
-        cfg = json.loads((pathlib.Path(r) / "config.json").read_text())
-        runs[f"{cfg['method']} ({pathlib.Path(r).name})"] = read_metrics(
-            pathlib.Path(r) / "metrics.csv")
+    for r in map(RunDir, args.runs):
+        runs[f"{r.config()[0].method} ({r.path.name})"] = r.metrics()
     plot_runs(runs, pathlib.Path(args.out))
     print(f"wrote {args.out}")
 

@@ -37,11 +37,9 @@ class FinishedRun(NamedTuple):
 def open_run(run_dir: str | pathlib.Path) -> FinishedRun:
     """Read a run directory's settings and build its learner; nothing is locked or written.
     The learner has no experts: evaluation needs only the checkpoint's parameters."""
-    out = pathlib.Path(run_dir)
-    rundir.prepare(out, resume=True, overwrite=False)  # a clear error where there is no run
-    config, num_seeds, seed = rundir.read_config(out)
-    config = config.validate()
-    rows = rundir.read_run_rows(out) or rundir.default_rows(seed, num_seeds)
+    run = rundir.RunDir(run_dir)
+    run.prepare(resume=True, overwrite=False)  # a clear error where there is no run
+    out, (config, _, seed), rows = run.path, run.config(), run.rows()
     sharding = seed_sharding(seed_devices(len(rows), None, 1), 1)
     return FinishedRun(out, config, len(rows), seed, rows, programs(config, sharding).learner,
                        Checkpoints(out), sharding)

@@ -274,3 +274,76 @@ def release(path: pathlib.Path) -> None:
     if path.resolve() in _HELD:
         _HELD.discard(path.resolve())
         path.unlink(missing_ok=True)
+
+
+# ----- the run directory as one object -----------------------------------------------------------
+class RunDir:
+    """One run directory: its files, its lock and the readers of what it records. The runner,
+    `jaxja.run.finished`, the study and the CLI read and hold runs through it."""
+
+    def __init__(self, path: str | pathlib.Path):
+        self.path = pathlib.Path(path)
+        self._lock: pathlib.Path | None = None
+
+    @property
+    def metrics_file(self) -> pathlib.Path:
+        return self.path / "metrics.csv"
+
+    @property
+    def started(self) -> bool:
+        """Whether a run was started here (its config is written)."""
+        return (self.path / "config.json").exists()
+
+    def prepare(self, resume: bool, overwrite: bool) -> None:
+        """Check that the directory may be used as asked; empty it (`overwrite`); create it."""
+        prepare(self.path, resume, overwrite)
+
+    def lock(self) -> None:
+        """Hold the directory for this process until `release` (a stale lock is taken over)."""
+        acquire(self.path)
+        self._lock = self.path / LOCK
+
+    def release(self) -> None:
+        """Give the lock back (nothing when it is not held)."""
+        if self._lock is not None:
+            release(self._lock)
+            self._lock = None
+
+    def config(self) -> tuple[TrainConfig, int, int]:
+        """(config, num_seeds, first seed), validated; errors name the file and key."""
+        return read_config(self.path)
+
+    def rows(self) -> list[dict[str, Any]]:
+        """The lanes the run trains: a sweep's rows, or one per seed."""
+        _, num_seeds, seed = self.config()
+        return read_run_rows(self.path) or default_rows(seed, num_seeds)
+
+    def devices(self) -> int | None:
+        """The seed devices the run was started with (None: not recorded)."""
+        return read_run_devices(self.path)
+
+    def record(self) -> dict[str, Any]:
+        """What a resume reads, as JSON-ready data (sent from process 0 to the others)."""
+        config, num_seeds, seed = self.config()
+        return {"config": json.loads(config.to_json()), "num_seeds": num_seeds, "seed": seed,
+                "rows": read_run_rows(self.path), "devices": self.devices()}
+
+    def write(self, config: TrainConfig, num_seeds: int, seed: int,
+              rows: list[dict[str, Any]] | None = None, devices: int | None = None) -> None:
+        write_config(self.path, config, num_seeds, seed, rows, devices)
+
+    def metrics(self) -> list[dict[str, float]]:
+        return read_metrics(self.metrics_file)
+
+    def layout(self) -> tuple[int, int, int | None] | None:
+        """(seeds, env devices per seed, recorded seed devices), read without validating (the
+        CLI needs it before JAX starts); None when the files do not read: the run's own checks
+        then name what is wrong."""
+        try:
+            meta = json.loads((self.path / "run.json").read_text())
+            seeds = int(meta["num_seeds"])
+            devices = check_devices(meta.get("devices"), self.path / "run.json")
+            config = json.loads((self.path / "config.json").read_text())
+            return seeds, int(config.get("env_devices", 1)), devices
+        except (OSError, ValueError, KeyError, TypeError, AttributeError, RunDirError):
+            return None

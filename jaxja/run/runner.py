@@ -36,7 +36,6 @@ from jaxja.run.experts import load_experts
 from jaxja.run.interrupts import NoSignals, RunInterrupted, StopOnSignal
 from jaxja.run.machine import record_machine
 from jaxja.run.programs import programs
-from jaxja.run.rundir import read_metrics
 
 FIRST_COLUMNS = ("seed", "chunk", "env_steps", "eval_return", "train_return", "ja_bonus",
                  "divergence", "entropy", "steps_per_s")
@@ -70,6 +69,7 @@ class Run:
                  devices: int | None = None, rows: list[dict[str, Any]] | None = None,
                  memory_limit: int | None = None):
         self.out = pathlib.Path(out)
+        self.dir = rundir.RunDir(self.out)
         self.memory_limit = memory_limit  # bytes the programs may use (None: what is free)
         self.fresh, self.created_dir = not resume, not self.out.exists()
         self._disk_measured = self._disk_warned = False
@@ -85,7 +85,7 @@ class Run:
             seed_devices(num_seeds, devices, config.env_devices)
         # Process 0 checks, reads and locks the directory; its errors reach every process.
         found = distributed.on_writer(lambda: self._prepare(resume, overwrite))
-        self.release = getattr(self, "_release", lambda: None)
+        self.release = self.dir.release  # nothing to release in processes other than 0
         try:
             if resume:
                 config, num_seeds, seed, rows, trained_on = _parse_run(found)
@@ -98,7 +98,7 @@ class Run:
             # Every leaf of the state and the metrics has the seed axis first: split it.
             self.sharding = seed_sharding(self.num_devices, config.env_devices)
             if not resume and self.writer:
-                rundir.write_config(self.out, config, num_seeds, seed, rows,
+                self.dir.write(config, num_seeds, seed, rows,
                                     self.num_devices if jax.process_count() == 1 else None)
             self.config, self.num_seeds, self.seed = config, num_seeds, seed
             self.progress = progress and distributed.is_writer()
@@ -119,15 +119,9 @@ class Run:
 
     def _prepare(self, resume: bool, overwrite: bool) -> str | None:
         """Process 0: check `out`, lock it, and (resume) read its config and seeds as JSON."""
-        rundir.prepare(self.out, resume, overwrite)
-        found = None
-        if resume:
-            config, num_seeds, seed = rundir.read_config(self.out)
-            found = json.dumps({"config": json.loads(config.to_json()),
-                                "num_seeds": num_seeds, "seed": seed,
-                                "rows": rundir.read_run_rows(self.out),
-                                "devices": rundir.read_run_devices(self.out)})
-        self._release = rundir.acquire(self.out)
+        self.dir.prepare(resume, overwrite)
+        found = json.dumps(self.dir.record()) if resume else None
+        self.dir.lock()
         return found
 
     # ----- state ---------------------------------------------------------------------------
@@ -150,7 +144,7 @@ class Run:
             self._check_memory(init, like, "the run's initial state", host_copy=False)
             state, done = init(keys), 0
         if truncate and self.writer:
-            rundir.keep_rows_before(self.out / "metrics.csv", done)
+            rundir.keep_rows_before(self.dir.metrics_file, done)
         return state, done
 
     # ----- the loop ------------------------------------------------------------------------
@@ -331,13 +325,13 @@ class Run:
             row = {k: _scalar(metrics[k][s]) for k in metrics}
             row.update(self.rows[s], chunk=chunk, steps_per_s=round(steps_per_s, 1))
             rows.append(row)
-        rundir.append_rows(self.out / "metrics.csv", names, rows, chunk)
+        rundir.append_rows(self.dir.metrics_file, names, rows, chunk)
 
     def plot(self) -> pathlib.Path:
         """curves.png: every metric's mean over seeds (+-1 std), the greedy return beside the
         uniform random policy's (dashed, 64 episodes)."""
         path = self.out / "curves.png"
-        rows = read_metrics(self.out / "metrics.csv")
+        rows = self.dir.metrics()
         random = _random_return(self.learner.env)
         with rundir.writing(path):
             plot_runs({self.config.method: rows}, path,

@@ -275,3 +275,16 @@ def _write_csv(path: pathlib.Path, fields: list[str], rows: list[dict[str, Any]]
         w.writeheader()
         w.writerows(rows)
     tmp.replace(path)
+
+
+def recorded_layout(out: str | pathlib.Path) -> tuple[int, int, int | None] | None:
+    """(seeds, env devices per seed, recorded seed devices) of the sweep in `out`, read
+    without validating (the CLI needs it before JAX starts); None when sweep.json does not
+    read: the sweep's own checks then name what is wrong."""
+    path = pathlib.Path(out) / "sweep.json"
+    try:
+        found = json.loads(path.read_text())
+        devices = rundir.check_devices(found.get("devices"), path)
+        return int(found["num_seeds"]), int(found["config"].get("env_devices", 1)), devices
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, rundir.RunDirError):
+        return None

@@ -15,6 +15,7 @@ import time
 from tqdm.auto import tqdm
 
 from jaxja.run.interrupts import RunInterrupted
+from jaxja.run.rundir import RunDir
 from jaxja.study import stats
 from jaxja.study.claims import ANALYSES, COST_EVAL, Context, Section
 from jaxja.study.execute import check_same_run, run_dir, steps_left, train_runs
@@ -49,7 +50,7 @@ def reproduce(budget: str, out: str | pathlib.Path, only: str | None = None,
     specs = run_specs(plan, seeds)
     todo = _ordered(specs, claims, plan.methods)
     for spec in todo:  # a study directory of other settings fails before anything trains
-        if (run_dir(out, spec.name) / "config.json").exists():
+        if RunDir(run_dir(out, spec.name)).started:
             check_same_run(spec, run_dir(out, spec.name))
     ctx, sections, t0 = Context(out, plan, specs), {}, time.perf_counter()
     measured_on: dict[str, tuple[str, ...]] = {}  # the finished runs each section read

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from jaxja.figures.curves import plot_runs
-from jaxja.run.rundir import read_metrics
+from jaxja.run.rundir import RunDir
 from jaxja.study import measures, stats
 from jaxja.study.execute import chunks_done, run_dir
 from jaxja.study.matrix import BASE_ENVS, MECHANISM_ENVS, Budget, RunSpec, claim_runs
@@ -38,13 +38,12 @@ class Context:
 
     def rows(self, name: str) -> list[dict[str, float]]:
         if name not in self._rows:
-            self._rows[name] = read_metrics(run_dir(self.out, name) / "metrics.csv")
+            self._rows[name] = RunDir(run_dir(self.out, name)).metrics()
         return self._rows[name]
 
     def finished(self, name: str) -> bool:
         path = run_dir(self.out, name)
-        return (path / "config.json").exists() and chunks_done(path) >= \
-            self.specs[name].config.num_chunks
+        return RunDir(path).started and chunks_done(path) >= self.specs[name].config.num_chunks
 
     def claim_runs(self, claim: str) -> tuple[str, ...]:
         """The runs a claim reads at this budget."""

@@ -22,14 +22,15 @@ def chunks_done(path: pathlib.Path) -> int:
     records; a run with neither holds 0."""
     if (path / "checkpoints").is_dir():
         return Checkpoints(path).latest() or 0
-    _, rows = rundir.read_rows(path / "metrics.csv")
+    _, rows = rundir.read_rows(rundir.RunDir(path).metrics_file)
     return len({int(r["chunk"]) for r in rows})
 
 
 def check_same_run(spec: RunSpec, path: pathlib.Path) -> None:
     """A run already in the study directory must be the one the study plans."""
-    config, lanes, _ = rundir.read_config(path)
-    rows = rundir.read_run_rows(path) if spec.rows else None
+    run = rundir.RunDir(path)
+    config, lanes, _ = run.config()
+    rows = run.rows() if spec.rows else None
     if config != spec.config or lanes != spec.lanes or (spec.rows and rows != list(spec.rows)):
         diff = [f.name for f in dataclasses.fields(config)
                 if getattr(config, f.name) != getattr(spec.config, f.name)]
@@ -45,7 +46,7 @@ def check_same_run(spec: RunSpec, path: pathlib.Path) -> None:
 def steps_left(spec: RunSpec, out: pathlib.Path) -> int:
     """Env steps per seed still to train (summed over seeds: the study's progress unit)."""
     path = run_dir(out, spec.name)
-    done = chunks_done(path) if (path / "config.json").exists() else 0
+    done = chunks_done(path) if rundir.RunDir(path).started else 0
     return (spec.config.num_chunks - done) * spec.config.steps_per_chunk * spec.lanes
 
 
@@ -57,7 +58,7 @@ def train_runs(specs: Iterable[RunSpec], out: pathlib.Path, progress: bool = Tru
     trained = []
     for spec in specs:
         path = run_dir(out, spec.name)
-        exists = (path / "config.json").exists()
+        exists = rundir.RunDir(path).started
         if exists:
             check_same_run(spec, path)
             if chunks_done(path) >= spec.config.num_chunks:

@@ -42,9 +42,9 @@ def generalisation(run_path: pathlib.Path, variant: str, episodes: int) -> dict[
     """Greedy evaluation of every seed of a run on `variant`, with the run's own env settings
     (grid size, reward) on top of the variant's."""
     from jaxja.run.finished import evaluate_run
-    from jaxja.run.rundir import read_config
+    from jaxja.run.rundir import RunDir
 
-    config, _, _ = read_config(run_path)
+    config, _, _ = RunDir(run_path).config()
     try:
         out = evaluate_run(run_path, variant, episodes, dict(config.env_overrides))
     except ValueError as err:  # a variant this run's agents cannot play (say so, go on)

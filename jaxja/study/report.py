@@ -143,16 +143,16 @@ def _chunk_hours(out: pathlib.Path, specs: dict[str, RunSpec]) -> dict[str, floa
     """Hours the study's runs spent in training chunks, from their metrics.csv timings, by
     the machine each chunk ran on (machines.jsonl)."""
     from jaxja.run.machine import read_machines
-    from jaxja.run.rundir import read_metrics
+    from jaxja.run.rundir import RunDir
     from jaxja.study.execute import run_dir
 
     hours: dict[str, float] = {}
     for spec in specs.values():
-        path = run_dir(out, spec.name)
-        if not (path / "metrics.csv").exists():
+        run = RunDir(run_dir(out, spec.name))
+        if not run.metrics_file.exists():
             continue
-        rate = {int(r["chunk"]): r["steps_per_s"] for r in read_metrics(path / "metrics.csv")}
-        machines = read_machines(path)
+        rate = {int(r["chunk"]): r["steps_per_s"] for r in run.metrics()}
+        machines = read_machines(run.path)
         for chunk, steps_per_s in rate.items():
             if steps_per_s > 0:
                 label = _machine_label([m for m in machines if m["first_chunk"] <= chunk])
@@ -179,13 +179,13 @@ def _hours_text(hours: dict[str, float]) -> str:
 
 
 def _run_summary(out: pathlib.Path, spec: RunSpec) -> dict[str, Any]:
-    from jaxja.run.rundir import read_metrics
+    from jaxja.run.rundir import RunDir
     from jaxja.study.execute import run_dir
 
-    metrics = run_dir(out, spec.name) / "metrics.csv"
+    run = RunDir(run_dir(out, spec.name))
     summary: dict[str, Any] = {"config": spec.config.to_dict(), "seeds": spec.seeds}
-    if metrics.exists():
-        rows = read_metrics(metrics)
+    if run.metrics_file.exists():
+        rows = run.metrics()
         if not spec.rows:  # a swept run's seeds repeat per setting: its claim summarises it
             summary["final_eval_return"] = mean_std(per_seed(rows, "eval_return", last=3))
         summary["env_steps"] = max(r["env_steps"] for r in rows)
