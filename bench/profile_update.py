@@ -36,6 +36,7 @@ from machine import machine  # bench/machine.py (scripts run from bench/)
 from train_throughput import CONFIGS, make_config, matmul_gflops
 
 from jaxja.agents.io import add_time, agent_major
+from jaxja.algos.experts import per_agent
 from jaxja.algos.hparams import settings
 from jaxja.algos.ppo import (
     Batch,
@@ -120,15 +121,15 @@ def profile(name: str, method: str, repeats: int) -> dict:
 
     parts = {
         "rollout": (collect, (state,)),
-        "bonus": (jit(functools.partial(add_bonus, cfg)), (traj, state.env_steps)),
+        "bonus": (jit(functools.partial(add_bonus, cfg, hs)), (traj, state.env_steps)),
         "bootstrap + GAE": (jit(bootstrap_gae), (after, traj, rewards.rewards)),
         "forward (1 minibatch)": (jit(forward), (state.params, mb)),
         "forward + backward (1 minibatch)": (
-            jit(functools.partial(loss_grads, agents.model, cfg)), (state.params, mb)),
+            jit(functools.partial(loss_grads, agents.model, cfg, hs)), (state.params, mb)),
         "Adam (1 step)": (jit(adam), (state.params, state.opt_state, grads)),
-        "epochs": (jit(functools.partial(run_epochs, agents.model, tx, cfg)),
+        "epochs": (jit(functools.partial(run_epochs, agents.model, per_agent(tx), cfg, hs)),
                    (state.params, state.opt_state, data, jax.random.PRNGKey(1))),
-        "update": (jit(functools.partial(ppo_update, tenv, agents, tx, cfg)), (state,)),
+        "update": (jit(functools.partial(ppo_update, tenv, agents, tx, cfg, hs)), (state,)),
     }
     seconds = {k: best_of(f, a, repeats) for k, (f, a) in parts.items()}
     steps = cfg.num_epochs * cfg.num_minibatches

@@ -1,7 +1,7 @@
 """Frozen expert agents (the paper's section 5.3, the original's `reinit_checkpoint_dir`), as
 data for the learner: which agents are experts and their parameters. Experts act with their
-policy and emit attention maps like any agent, but their parameters and optimiser state are
-put back after every update, so they end bitwise equal to what was loaded. Loading them from a
+policy and emit attention maps like any agent, but their optimiser (`per_agent`) gives them
+zero updates and keeps their state, so they end equal to what was loaded. Loading them from a
 finished run is `jaxja.run.experts.load_experts`; no algorithm reads a directory.
 """
 
@@ -12,6 +12,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
+import optax
 
 
 class Experts(NamedTuple):
@@ -35,6 +36,21 @@ def put_experts(experts: Experts | None, params: Any) -> Any:
     if experts is None:
         return params
     return keep_frozen(experts.frozen, params, experts.params)
+
+
+def per_agent(tx: optax.GradientTransformation,
+              frozen: np.ndarray | None = None) -> optax.GradientTransformation:
+    """`tx` on every agent's row of stacked [A, ...] parameters (agents share nothing, so it
+    is vmapped); the rows of `frozen` agents (bool [A]) get zero updates and keep their
+    optimiser state."""
+    def update(grads: Any, state: Any, params: Any = None) -> tuple[Any, Any]:
+        updates, new_state = jax.vmap(tx.update)(grads, state, params)
+        if frozen is None:
+            return updates, new_state
+        zeros = jax.tree.map(jnp.zeros_like, updates)
+        return keep_frozen(frozen, updates, zeros), keep_frozen(frozen, new_state, state)
+
+    return optax.GradientTransformation(jax.vmap(tx.init), update)
 
 
 def keep_frozen(frozen: np.ndarray, new: Any, old: Any) -> Any:

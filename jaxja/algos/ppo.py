@@ -28,7 +28,7 @@ from jaxja.agents.io import add_time, agent_major
 from jaxja.agents.policy import Agents, one_image
 from jaxja.algos import env_split
 from jaxja.algos.evaluation import make_evaluate
-from jaxja.algos.experts import Experts, check_fits, keep_frozen, put_experts
+from jaxja.algos.experts import Experts, check_fits, per_agent, put_experts
 from jaxja.algos.gae import gae
 from jaxja.algos.hparams import HParams, PPOSettings, settings
 from jaxja.algos.learner import Learner, Metrics, make_optimizer, run_chunk, training_env
@@ -97,7 +97,7 @@ def init_state(env: Any, agents: Agents, tx: optax.GradientTransformation, num_e
     k_env, k_net, key = jax.random.split(key, 3)
     obs, env_state = jax.vmap(env.reset)(jax.random.split(k_env, num_envs))
     params = put_experts(experts, agents.init(k_net, agent_major(obs)))
-    return PPOState(params=params, opt_state=jax.vmap(tx.init)(params), env_state=env_state,
+    return PPOState(params=params, opt_state=per_agent(tx).init(params), env_state=env_state,
                     obs=obs, starts=jnp.ones((num_envs,), bool),
                     carry=agents.initial_carry(num_envs), key=key, env_steps=jnp.int32(0),
                     updates=jnp.int32(0))
@@ -230,7 +230,8 @@ def run_epochs(model: Any, tx: optax.GradientTransformation, config: TrainConfig
                hs: PPOSettings, params: Any, opt_state: Any, data: Batch, key: jax.Array,
                axis: str | None = None) -> tuple[Any, Any, Metrics]:
     """`num_epochs` passes over the envs' sequences in `num_minibatches` random minibatches,
-    one Adam step each; the loss terms come out stacked [epochs, minibatches]. Under `axis`
+    one step of `tx` (over the stacked agents: `per_agent`) each; the loss terms come out
+    stacked [epochs, minibatches]. Under `axis`
     (`jaxja.algos.env_split`) `data` is one device's envs and the gradients are averaged over it."""
     num_envs = data.starts.shape[1]
     mb = num_envs // config.num_minibatches
@@ -240,7 +241,7 @@ def run_epochs(model: Any, tx: optax.GradientTransformation, config: TrainConfig
         grads, aux = loss_grads(model, config, hs, params, select_envs(data, idx))
         if axis is not None:
             grads = jax.lax.pmean(grads, axis)
-        updates, opt_state = jax.vmap(tx.update)(grads, opt_state, params)
+        updates, opt_state = tx.update(grads, opt_state, params)
         return (optax.apply_updates(params, updates), opt_state), aux
 
     def epoch(carry, key):
@@ -255,8 +256,8 @@ def run_epochs(model: Any, tx: optax.GradientTransformation, config: TrainConfig
 def ppo_update(env: Any, agents: Agents, tx: optax.GradientTransformation, config: TrainConfig,
                hs: PPOSettings, state: PPOState, _: Any = None, experts: Experts | None = None,
                axis: str | None = None) -> tuple[PPOState, Metrics]:
-    """One update: collect, add the bonus, advantages, epochs of minibatches; experts' rows
-    of the parameters and optimiser state are put back as they were. Under `axis`
+    """One update: collect, add the bonus, advantages, epochs of minibatches of `tx` (one
+    agent's optimiser; experts' rows are held, `per_agent`). Under `axis`
     (`jaxja.algos.env_split`) `state` holds one device's envs."""
     start = state
     if axis is not None:  # every device draws its own randomness; all carry on one key
@@ -275,11 +276,9 @@ def ppo_update(env: Any, agents: Agents, tx: optax.GradientTransformation, confi
                  maps=traj.maps.transpose(1, 2, 0, 3, 4) if config.bonus_grad_coef > 0 else None,
                  agent=jnp.arange(agents.num_agents))
     key, k_epochs = jax.random.split(state.key)
-    params, opt_state, aux = run_epochs(agents.model, tx, config, hs, state.params,
+    stacked = per_agent(tx, None if experts is None else experts.frozen)
+    params, opt_state, aux = run_epochs(agents.model, stacked, config, hs, state.params,
                                         state.opt_state, data, k_epochs, axis)
-    if experts is not None:
-        params, opt_state = keep_frozen(experts.frozen, (params, opt_state),
-                                        (state.params, state.opt_state))
     metrics = {k: v.mean() for k, v in aux.items()}
     finite = jnp.isfinite(jnp.stack([aux["loss"].sum(), aux["value_loss"].sum()])).all()
     metrics.update(train_return_sum=traj.episode_return.sum(),

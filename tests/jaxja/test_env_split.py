@@ -22,6 +22,7 @@ import pytest
 from jax.sharding import PartitionSpec as P
 
 from jaxja.algos.env_split import ENV_AXIS, ppo_state_specs
+from jaxja.algos.experts import per_agent
 from jaxja.algos.hparams import settings
 from jaxja.algos.learner import training_env
 from jaxja.algos.ppo import (
@@ -116,8 +117,8 @@ def test_a_gradient_step_is_adam_on_the_mean_of_the_devices_gradients(tiny_learn
     want = jax.tree.map(lambda p, u: p + u, state.params, updates)
 
     stacked = jax.tree.map(lambda *x: jnp.stack(x), *shards)
-    run = lambda d: run_epochs(model, tx, cfg, hs, state.params, state.opt_state, d,  # noqa: E731
-                               jax.random.PRNGKey(0), ENV_AXIS)[0]
+    run = lambda d: run_epochs(model, per_agent(tx), cfg, hs, state.params,  # noqa: E731
+                               state.opt_state, d, jax.random.PRNGKey(0), ENV_AXIS)[0]
     got = jax.vmap(run, axis_name=ENV_AXIS)(stacked)
     for k in range(K):
         chex.assert_trees_all_close(jax.tree.map(lambda x, k=k: x[k], got), want,

@@ -137,3 +137,28 @@ def test_keep_frozen_takes_frozen_rows_from_old():
     out = keep_frozen(np.array([True, False, True]), new, old)
     np.testing.assert_array_equal(out["w"], [[-1, -1], [2, 3], [-1, -1]])
     np.testing.assert_array_equal(out["count"], [1, 5, 1])
+
+
+def test_per_agent_holds_frozen_rows_and_steps_the_others_as_their_own_optimiser():
+    import jax.numpy as jnp
+    import optax
+
+    from jaxja.algos.experts import per_agent
+
+    tx = optax.adam(0.1)
+    params = {"w": jnp.arange(6, dtype=jnp.float32).reshape(3, 2)}
+    grads = {"w": jnp.array([[1.0, -2.0], [0.5, 3.0], [-1.0, 1.0]])}
+    frozen = np.array([False, True, False])
+    stacked = per_agent(tx, frozen)
+    state = stacked.init(params)
+    updates, new_state = stacked.update(grads, state, params)
+    np.testing.assert_array_equal(updates["w"][1], 0.0)
+    chex.assert_trees_all_equal(jax.tree.map(lambda x: x[1], new_state),
+                                jax.tree.map(lambda x: x[1], state))  # its state is kept
+    for row in (0, 2):  # as each agent's own Adam would
+        own = jax.tree.map(lambda x, r=row: x[r], params)
+        want, _ = tx.update(jax.tree.map(lambda x, r=row: x[r], grads), tx.init(own), own)
+        np.testing.assert_allclose(updates["w"][row], want["w"], rtol=1e-6)
+    assert jax.tree.leaves(new_state)[0][0] == 1  # the others' step counts moved
+    free, _ = per_agent(tx).update(grads, state, params)
+    assert float(jnp.abs(free["w"][1]).max()) > 0
