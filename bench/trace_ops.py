@@ -106,11 +106,16 @@ def trace(step, args, repeats: int) -> dict:
         path = sorted(glob.glob(f"{out}/plugins/profile/*/*.trace.json.gz"))[-1]
         events = json.load(gzip.open(path))["traceEvents"]
     meta = op_metadata(step.lower(*args).compile().as_text())
-    ms = collections.defaultdict(float)
+    ms, layout = collections.defaultdict(float), collections.defaultdict(float)
     for e in events:
         if e.get("ph") == "X" and not e["name"].startswith(SKIP):
-            ms[op_class(e["name"], meta.get(e["name"], ""))] += e["dur"] / 1e3 / calls
-    return {"step_ms": best * 1e3, "op_ms": dict(sorted(ms.items(), key=lambda kv: -kv[1]))}
+            part = op_class(e["name"], meta.get(e["name"], ""))
+            ms[part] += e["dur"] / 1e3 / calls
+            if part.startswith("layout"):  # by JAX scope: which code makes the layout ops
+                layout[meta.get(e["name"], e["name"])] += e["dur"] / 1e3 / calls
+    top = dict(sorted(layout.items(), key=lambda kv: -kv[1])[:8])
+    return {"step_ms": best * 1e3, "op_ms": dict(sorted(ms.items(), key=lambda kv: -kv[1])),
+            "layout_top": top}
 
 
 def print_table(rec: dict) -> None:
@@ -120,6 +125,9 @@ def print_table(rec: dict) -> None:
     print("| part | op ms | share |\n|---|---|---|")
     for part, ms in rec["op_ms"].items():
         print(f"| {part} | {ms:.1f} | {100 * ms / total:.0f}% |")
+    print("\nthe largest layout ops, by JAX scope:")
+    for scope, ms in rec["layout_top"].items():
+        print(f"  {ms:6.1f} ms  {scope[-110:]}")
 
 
 def main() -> None:

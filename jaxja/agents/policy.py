@@ -11,18 +11,19 @@ import jax.numpy as jnp
 
 from jaxja.agents import AttentionActorCritic, ConvLSTMActorCritic, mean_attention
 from jaxja.agents.feedforward import Actor
-from jaxja.agents.io import add_time
+from jaxja.agents.io import add_time, has_agent_axis
 from jaxja.agents.networks import scalar_inputs
 
 
 def one_image(obs: Any) -> tuple[Any, Any]:
-    """(obs with agent 0's image only, its vmap in_axes): every agent sees the same image
-    (the environment contract, `jaxja_envs.Observation`), so the agents' vmap leaves it
-    unbatched and the networks' first layer reads it once for all agents."""
+    """(obs with one image, its vmap in_axes): every agent sees the same image (the
+    environment contract, `jaxja_envs.Observation`), so the agents' vmap leaves it unbatched
+    and the networks' first layer reads it once for all agents. An image already held once
+    (`jaxja.agents.io.shared_image`) is used as it is."""
     if not hasattr(obs, "_replace") or getattr(obs, "image", None) is None:
         return obs, 0
     axes = obs._replace(**{name: 0 for name in obs._fields})._replace(image=None)
-    return obs._replace(image=obs.image[0]), axes
+    return obs._replace(image=obs.image[0] if has_agent_axis(obs) else obs.image), axes
 
 
 class AgentsLike(Protocol):

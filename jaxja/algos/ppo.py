@@ -24,7 +24,7 @@ import jax.numpy as jnp
 import optax
 
 from jaxja.agents import bonus, mean_attention
-from jaxja.agents.io import add_time, agent_major
+from jaxja.agents.io import add_time, agent_major, shared_image
 from jaxja.agents.policy import Agents, one_image
 from jaxja.algos import env_split
 from jaxja.algos.evaluation import make_evaluate
@@ -48,7 +48,7 @@ class PPOState(NamedTuple):
 
 
 class Rollout(NamedTuple):
-    obs: Any  # [A, T, N, ...]
+    obs: Any  # [A, T, N, ...], the image once: [T, N, H, W, 3]
     starts: jax.Array  # [T, N]
     actions: jax.Array  # [A, T, N]
     log_probs: jax.Array
@@ -58,7 +58,7 @@ class Rollout(NamedTuple):
     terminated: jax.Array  # [T, N]
     truncated: jax.Array
     done: jax.Array
-    maps: Any  # [A, T, N, H, W] head-mean attention, or None
+    maps: Any  # [T, N, A, H, W] head-mean attention (the bonus's layout), or None
     episode_return: jax.Array  # [T] summed over agents and finished episodes
     episodes: jax.Array  # [T] finished episodes
 
@@ -122,25 +122,28 @@ def _rollout_step(env: Any, agents: Agents, st: PPOState, _) -> tuple[PPOState, 
 
     final_values = jax.lax.cond(info["truncated"].any(), final_value, lambda: jnp.zeros((A, N)))
     ep = info["episode"]
-    out = Rollout(obs=agent_major(st.obs), starts=st.starts, actions=actions,
+    out = Rollout(obs=shared_image(st.obs), starts=st.starts, actions=actions,
                   log_probs=log_probs, values=values[:, 0], final_values=final_values,
                   rewards=reward.T, terminated=info["terminated"], truncated=info["truncated"],
-                  done=done, maps=None if maps is None else maps[:, 0],
+                  done=done, maps=None if maps is None else maps[:, 0].swapaxes(0, 1),
                   episode_return=(ep["returns"].sum(-1) * done).sum(), episodes=done.sum())
     return st._replace(env_state=env_state, obs=obs, starts=done, carry=carry, key=key), out
 
 
-_PER_AGENT = ("obs", "actions", "log_probs", "values", "final_values", "rewards", "maps")
+_PER_AGENT = ("actions", "log_probs", "values", "final_values", "rewards")
 
 
 def collect_trajectory(env: Any, agents: Agents, num_steps: int,
                        state: PPOState) -> tuple[PPOState, Rollout]:
-    """`num_steps` steps of every env: (the state after them, the trajectory, agent axis
-    first for the per-agent fields)."""
+    """`num_steps` steps of every env: (the state after them, the trajectory: the agent
+    axis first for the per-agent fields the loss is vmapped over; the image once, [T, N, ...],
+    and the maps [T, N, A, H, W], as the bonus reads them)."""
     state, traj = jax.lax.scan(functools.partial(_rollout_step, env, agents), state, None,
                                length=num_steps)
-    traj = traj._replace(**{f: jax.tree.map(lambda x: x.swapaxes(0, 1), getattr(traj, f))
-                            for f in _PER_AGENT})
+    agent_first = lambda x: x.swapaxes(0, 1)  # noqa: E731  [T, A, ...] -> [A, T, ...]
+    traj = traj._replace(**{f: jax.tree.map(agent_first, getattr(traj, f)) for f in _PER_AGENT},
+                         obs=jax.tree.map(agent_first, traj.obs._replace(image=None))._replace(
+                             image=traj.obs.image))
     num_envs = state.starts.shape[0]
     return state._replace(env_steps=state.env_steps + num_steps * num_envs), traj
 
@@ -153,7 +156,7 @@ def add_bonus(config: TrainConfig, hs: PPOSettings, traj: Rollout,
     if traj.maps is None:
         nan = jnp.float32(jnp.nan)
         return TrainRewards(traj.rewards, nan, nan, nan, nan, jnp.float32(0.0))
-    per_step = traj.maps.transpose(1, 2, 0, 3, 4)  # [T, N, A, H, W]
+    per_step = traj.maps  # [T, N, A, H, W]
     r_ja = bonus.ja_bonus(per_step, config.divergence, config.aggregation,
                           config.clip_threshold).transpose(2, 0, 1)  # [A, T, N]
     div = bonus.mean_pairwise_divergence(per_step, config.divergence, config.clip_threshold)
@@ -217,8 +220,10 @@ def loss_grads(model: Any, config: TrainConfig, hs: PPOSettings, params: Any,
 def select_envs(batch: Batch, idx: jax.Array) -> Batch:
     """The sequences of envs `idx`."""
     pick = lambda x: jnp.take(x, idx, axis=2)  # noqa: E731  [A, T, N, ...]
+    obs = jax.tree.map(pick, batch.obs._replace(image=None))._replace(
+        image=jnp.take(batch.obs.image, idx, axis=1))  # the image once: [T, N, ...]
     return Batch(carry0=jax.tree.map(lambda x: jnp.take(x, idx, axis=1), batch.carry0),
-                 obs=jax.tree.map(pick, batch.obs), starts=batch.starts[:, idx],
+                 obs=obs, starts=batch.starts[:, idx],
                  actions=pick(batch.actions), log_probs=pick(batch.log_probs),
                  values=pick(batch.values), advantages=pick(batch.advantages),
                  targets=pick(batch.targets),
@@ -273,7 +278,7 @@ def ppo_update(env: Any, agents: Agents, tx: optax.GradientTransformation, confi
     adv, targets = advantages(hs, traj, train.rewards, last_values)
     data = Batch(carry0=start.carry, obs=traj.obs, starts=traj.starts, actions=traj.actions,
                  log_probs=traj.log_probs, values=traj.values, advantages=adv, targets=targets,
-                 maps=traj.maps.transpose(1, 2, 0, 3, 4) if config.bonus_grad_coef > 0 else None,
+                 maps=traj.maps if config.bonus_grad_coef > 0 else None,
                  agent=jnp.arange(agents.num_agents))
     key, k_epochs = jax.random.split(state.key)
     stacked = per_agent(tx, None if experts is None else experts.frozen)

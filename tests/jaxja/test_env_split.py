@@ -107,7 +107,8 @@ def test_a_gradient_step_is_adam_on_the_mean_of_the_devices_gradients(tiny_learn
     shard = lambda k: jax.tree.map(  # noqa: E731
         lambda x, ax: jax.lax.slice_in_dim(x, k * N, (k + 1) * N, axis=ax), data,
         Batch(carry0=jax.tree.map(lambda _: 1, data.carry0),
-              obs=jax.tree.map(lambda _: 2, data.obs), starts=1, actions=2, log_probs=2,
+              obs=jax.tree.map(lambda _: 2, data.obs)._replace(image=1), starts=1,
+              actions=2, log_probs=2,
               values=2, advantages=2, targets=2))
     shards = [shard(k) for k in range(K)]
     # reference: each shard's gradient, their mean, one Adam step

@@ -50,17 +50,26 @@ class AdvantagesTest(chex.TestCase):
 
 
 def test_select_envs_takes_each_field_on_its_env_axis():
+    # per-agent fields [A, T, N, ...]; the image once [T, N, H, W, 3]; the maps [T, N, A, ...]
+    from jaxja_envs import Observation
+
     A, T, N = 2, 3, 4
     arange = jnp.arange(A * T * N).reshape(A, T, N)
-    batch = Batch(carry0=((jnp.arange(A * N).reshape(A, N),),), obs={"x": arange},
+    image = jnp.arange(T * N * 2 * 2 * 3).reshape(T, N, 2, 2, 3)
+    maps = jnp.arange(T * N * A * 4).reshape(T, N, A, 2, 2)
+    obs = Observation(image=image, direction=arange, position=arange[..., None].repeat(2, -1),
+                      extra=arange[..., None])
+    batch = Batch(carry0=((jnp.arange(A * N).reshape(A, N),),), obs=obs,
                   starts=jnp.arange(T * N).reshape(T, N), actions=arange, log_probs=arange,
-                  values=arange, advantages=arange, targets=arange)
+                  values=arange, advantages=arange, targets=arange, maps=maps)
     idx = jnp.array([3, 1])
     out = select_envs(batch, idx)
     chex.assert_trees_all_equal(out.carry0[0][0], batch.carry0[0][0][:, idx])
     chex.assert_trees_all_equal(out.starts, batch.starts[:, idx])
-    for x in (out.obs["x"], out.actions, out.targets):
+    for x in (out.obs.direction, out.obs.extra[..., 0], out.actions, out.targets):
         chex.assert_trees_all_equal(x, arange[:, :, idx])
+    chex.assert_trees_all_equal(out.obs.image, image[:, idx])
+    chex.assert_trees_all_equal(out.maps, maps[:, idx])
 
 
 def test_collect_trajectory_shapes_and_step_count():
@@ -71,7 +80,11 @@ def test_collect_trajectory_shapes_and_step_count():
     A, N, H = learner.env.num_agents, cfg.num_envs, learner.env.height
     chex.assert_shape([traj.actions, traj.log_probs, traj.values, traj.rewards],
                       (A, 5, N))
-    chex.assert_shape(traj.maps, (A, 5, N, H, H))
+    chex.assert_shape(traj.maps, (5, N, A, H, H))
+    chex.assert_shape(traj.obs.image, (5, N, H, H, 3))  # once: every agent sees it
+    chex.assert_shape(traj.obs.direction, (A, 5, N))
+    np.testing.assert_array_equal(np.asarray(traj.obs.image[0]),
+                                  np.asarray(state.obs.image[:, 0]))  # agent 0's, at step 0
     chex.assert_shape([traj.starts, traj.done], (5, N))
     assert int(after.env_steps) == 5 * N
     np.testing.assert_allclose(np.asarray(traj.maps).sum((-2, -1)), 1.0, rtol=1e-5)

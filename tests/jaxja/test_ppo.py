@@ -82,7 +82,7 @@ def test_train_rewards_add_beta_times_the_bonus():
     assert float(beta) == pytest.approx(0.25)
     from jaxja.agents import bonus
 
-    per_step = traj.maps.transpose(1, 2, 0, 3, 4)
+    per_step = traj.maps  # [T, N, A, H, W]
     r_ja = bonus.ja_bonus(per_step, "jsd", "shared").transpose(2, 0, 1)
     np.testing.assert_allclose(np.asarray(rewards), np.asarray(traj.rewards + 0.25 * r_ja),
                                rtol=1e-6, atol=1e-7)
