@@ -29,7 +29,7 @@ def make_train(config: TrainConfig) -> Any:
     (`jax.jit` with jaxja's compiler options, `jaxja.config.compiler`).
     The experts of `config.experts` (a finished run) are loaded here.
     """
-    from jaxja.algos.train import make_train as _make_train
-    from jaxja.run.experts import load_experts
+    from jaxja.algos.train import build_train
+    from jaxja.run.expert_runs import load_experts
 
-    return _make_train(config, load_experts(config, config.make_env().num_agents))
+    return build_train(config, load_experts(config, config.make_env().num_agents))

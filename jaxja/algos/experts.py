@@ -2,7 +2,7 @@
 data for the learner: which agents are experts and their parameters. Experts act with their
 policy and emit attention maps like any agent, but their optimiser (`per_agent`) gives them
 zero updates and keeps their state, so they end equal to what was loaded. Loading them from a
-finished run is `jaxja.run.experts.load_experts`; no algorithm reads a directory.
+finished run is `jaxja.run.expert_runs.load_experts`; no algorithm reads a directory.
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""`make_train(config) -> train(key)`: a whole run as one pure function (PureJaxRL style).
+"""`build_train(config, experts) -> train(key)`: a whole run as one pure function (PureJaxRL
+style); `jaxja.make_train(config)` is it with the config's experts loaded.
 
 The runner (`jaxja.run.runner`) drives the same chunk function from Python to log, checkpoint and
 resume between chunks; `train` scans it for users who want a single compiled program.
@@ -15,7 +16,7 @@ from jaxja.algos.methods import make_learner
 from jaxja.config import TrainConfig
 
 
-def make_train(config: TrainConfig, experts: Experts | None = None):
+def build_train(config: TrainConfig, experts: Experts | None = None):
     """`train(key)`; `experts`: the frozen agents of `config.experts`, already loaded."""
     learner = make_learner(config, experts=experts)
 

@@ -32,7 +32,7 @@ from jaxja.figures.curves import plot_runs
 from jaxja.run import distributed, memory, rundir
 from jaxja.run.checkpoints import Checkpoints
 from jaxja.run.devices import seed_devices, seed_sharding
-from jaxja.run.experts import load_experts
+from jaxja.run.expert_runs import load_experts
 from jaxja.run.interrupts import NoSignals, RunInterrupted, StopOnSignal
 from jaxja.run.machine import record_machine
 from jaxja.run.programs import programs

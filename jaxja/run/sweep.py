@@ -106,7 +106,7 @@ class Program:
     settings: list[Setting]  # the full setting of each of its rows' groups
 
 
-def programs(base: TrainConfig, grid: dict[str, list[Any]]) -> list[Program]:
+def sweep_programs(base: TrainConfig, grid: dict[str, list[Any]]) -> list[Program]:
     """The sweep split into programs: settings that shape the program fixed in each, the
     traced ones as rows; every config validated before anything is written."""
     traced = set(traced_settings(base.method))
@@ -140,7 +140,7 @@ class Sweep:
         found = None
         if not resume:
             base = base.validate()
-            found = programs(base, grid)  # every error before anything is written
+            found = sweep_programs(base, grid)  # every error before anything is written
         text = distributed.on_writer(lambda: self._prepare(base, grid, num_seeds, seed,
                                                            resume, overwrite))
         spec = json.loads(text)
@@ -149,7 +149,7 @@ class Sweep:
         self.base = TrainConfig.from_dict(spec["config"]).validate()
         self.grid, self.num_seeds, self.seed = spec["grid"], spec["num_seeds"], spec["seed"]
         self.splits = {int(k): int(v) for k, v in spec.get("splits", {}).items()}
-        self.programs = found or programs(self.base, self.grid)
+        self.programs = found or sweep_programs(self.base, self.grid)
 
     def _prepare(self, base: TrainConfig | None, grid: dict[str, list[Any]] | None,
                  num_seeds: int, seed: int, resume: bool, overwrite: bool) -> str:

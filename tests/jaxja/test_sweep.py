@@ -11,7 +11,7 @@ import pytest
 from jaxja.config import preset
 from jaxja.run.rundir import read_metrics
 from jaxja.run.runner import Run
-from jaxja.run.sweep import Sweep, parse_grid, program_rows, programs
+from jaxja.run.sweep import Sweep, parse_grid, program_rows, sweep_programs
 
 # Its module-scoped fixture is costly: keep the module on one xdist worker (--dist loadgroup).
 pytestmark = pytest.mark.xdist_group("test_sweep")
@@ -77,15 +77,16 @@ def test_a_finished_sweep_resumes_without_training(swept, monkeypatch):
 
 def test_settings_that_shape_the_program_get_programs_of_their_own():
     base = preset("tiny", env="Meetup", method="ja")
-    progs = programs(base, parse_grid(["lr=1e-3,3e-3", "lstm_size=8,16", "divergence=jsd,kl"]))
+    progs = sweep_programs(base, parse_grid(["lr=1e-3,3e-3", "lstm_size=8,16",
+                                             "divergence=jsd,kl"]))
     assert [(p.config.net.lstm_size, p.config.divergence) for p in progs] == [
         (8, "jsd"), (8, "kl"), (16, "jsd"), (16, "kl")]
     assert all([s["lr"] for s in p.settings] == [1e-3, 3e-3] for p in progs)
     rows = program_rows(progs[0], seed=3, num_seeds=2)
     assert rows == [{"seed": 3, "lr": 1e-3}, {"seed": 4, "lr": 1e-3},
                     {"seed": 3, "lr": 3e-3}, {"seed": 4, "lr": 3e-3}]
-    maddpg = programs(preset("tiny", env="Meetup", method="maddpg"),
-                      parse_grid(["maddpg_lr=1e-3,1e-2", "lr=1e-3,1e-2"]))
+    maddpg = sweep_programs(preset("tiny", env="Meetup", method="maddpg"),
+                            parse_grid(["maddpg_lr=1e-3,1e-2", "lr=1e-3,1e-2"]))
     assert len(maddpg) == 2  # PPO's lr is no input of MADDPG's program
 
 
