@@ -43,6 +43,12 @@ def training_env(env: Any) -> Any:
     return jaxja_envs.EpisodeStats(jaxja_envs.AutoReset(env))
 
 
+def finished_episodes(info: dict[str, Any], done: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """(the summed return of the episodes that ended at this step, summed over agents, and
+    how many ended) from a `training_env` step's info and done [N]."""
+    return (info["episode"]["returns"].sum(-1) * done).sum(), done.sum()
+
+
 def make_optimizer(lr: float, max_grad_norm: float,
                    eps: float = 1e-8) -> optax.GradientTransformation:
     """Adam after global-norm gradient clipping."""

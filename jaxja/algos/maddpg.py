@@ -42,7 +42,14 @@ from jaxja.agents.policy import FeedForwardAgents
 from jaxja.algos import replay
 from jaxja.algos.evaluation import make_evaluate
 from jaxja.algos.hparams import HParams, MADDPGSettings, settings
-from jaxja.algos.learner import Learner, Metrics, make_optimizer, run_chunk, training_env
+from jaxja.algos.learner import (
+    Learner,
+    Metrics,
+    finished_episodes,
+    make_optimizer,
+    run_chunk,
+    training_env,
+)
 from jaxja.config import TrainConfig
 
 LOGIT_REG = 1e-3  # openai/maddpg: p_loss = -mean(q) + 1e-3 * mean(square(logits))
@@ -160,8 +167,7 @@ def act(nets: Nets, env: Any, config: TrainConfig, st: MADDPGState, _: Any = Non
     obs, env_state, reward, done, info = jax.vmap(env.step)(
         jax.random.split(k_env, N), st.env_state, actions.T)
     trans = replay.make_transitions(st.obs, actions.T, reward, info)
-    ep = info["episode"]
-    out = (trans, (ep["returns"].sum(-1) * done).sum(), done.sum(), entropy(logits).mean())
+    out = (trans, *finished_episodes(info, done), entropy(logits).mean())
     return st._replace(env_state=env_state, obs=obs, key=key), out
 
 

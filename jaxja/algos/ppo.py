@@ -31,7 +31,14 @@ from jaxja.algos.evaluation import make_evaluate
 from jaxja.algos.experts import Experts, check_fits, per_agent, put_experts
 from jaxja.algos.gae import gae
 from jaxja.algos.hparams import HParams, PPOSettings, settings
-from jaxja.algos.learner import Learner, Metrics, make_optimizer, run_chunk, training_env
+from jaxja.algos.learner import (
+    Learner,
+    Metrics,
+    finished_episodes,
+    make_optimizer,
+    run_chunk,
+    training_env,
+)
 from jaxja.config import TrainConfig
 
 
@@ -121,12 +128,12 @@ def _rollout_step(env: Any, agents: Agents, st: PPOState, _) -> tuple[PPOState, 
                             jnp.zeros((1, N), bool))[:, 0]
 
     final_values = jax.lax.cond(info["truncated"].any(), final_value, lambda: jnp.zeros((A, N)))
-    ep = info["episode"]
+    episode_return, episodes = finished_episodes(info, done)
     out = Rollout(obs=shared_image(st.obs), starts=st.starts, actions=actions,
                   log_probs=log_probs, values=values[:, 0], final_values=final_values,
                   rewards=reward.T, terminated=info["terminated"], truncated=info["truncated"],
                   done=done, maps=None if maps is None else maps[:, 0].swapaxes(0, 1),
-                  episode_return=(ep["returns"].sum(-1) * done).sum(), episodes=done.sum())
+                  episode_return=episode_return, episodes=episodes)
     return st._replace(env_state=env_state, obs=obs, starts=done, carry=carry, key=key), out
 
 

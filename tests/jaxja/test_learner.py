@@ -110,3 +110,12 @@ def test_the_bonus_gradient_is_a_term_of_ja_only():
 
     with pytest.raises(ValueError, match="bonus_grad_coef.*method 'ja'"):
         preset("tiny", env="Meetup", method="attention", bonus_grad_coef=0.1).validate()
+
+
+def test_finished_episodes_sums_the_returns_of_the_episodes_that_ended():
+    from jaxja.algos.learner import finished_episodes
+
+    returns = jnp.array([[1.0, 2.0], [10.0, 20.0], [100.0, 200.0]])  # [N, A]
+    done = jnp.array([True, False, True])
+    total, count = finished_episodes({"episode": {"returns": returns}}, done)
+    assert float(total) == 303.0 and int(count) == 2
