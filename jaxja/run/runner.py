@@ -78,11 +78,8 @@ class Run:
         num_seeds = len(rows) if rows else num_seeds
         if num_seeds < 1:
             raise ValueError(f"num_seeds={num_seeds}: must be >= 1")
-        if not resume:
-            config = config.validate()  # before touching the directory or compiling
-            for row in rows or ():
-                check_row_settings(config, {k: v for k, v in row.items() if k != "seed"})
-            seed_devices(num_seeds, devices, config.env_devices)
+        if not resume:  # before touching the directory or compiling
+            config = _checked_new_run(config, rows, num_seeds, devices)
         # Process 0 checks, reads and locks the directory; its errors reach every process.
         found = distributed.on_writer(lambda: self._prepare(resume, overwrite))
         self.release = self.dir.release  # nothing to release in processes other than 0
@@ -99,23 +96,25 @@ class Run:
             self.sharding = seed_sharding(self.num_devices, config.env_devices)
             if not resume and self.writer:
                 self.dir.write(config, num_seeds, seed, rows,
-                                    self.num_devices if jax.process_count() == 1 else None)
+                               self.num_devices if jax.process_count() == 1 else None)
             self.config, self.num_seeds, self.seed = config, num_seeds, seed
             self.progress = progress and distributed.is_writer()
             experts = load_experts(config, config.make_env().num_agents, self.out)
             self.learner, self._init, self._chunk = programs(config, self.sharding, experts)
             self.checkpoints = Checkpoints(self.out) if distributed.is_writer() else None
-            self.tensorboard = None  # jaxja/run/logging_tb.py: RUN/tensorboard/seed_N/
-            if tensorboard and self.writer:
-                from jaxja.run.logging_tb import TensorBoardWriter
-
-                self.tensorboard = TensorBoardWriter(self.out, config.to_json(),
-                                                     range(seed, seed + num_seeds))
+            self.tensorboard = self._tensorboard() if tensorboard and self.writer else None
         except BaseException:
             self.release()
             raise
         # The continuous settings enter as inputs, one value per row (jaxja.algos.hparams).
         self.hparams = distributed.to_global(row_hparams(config, self.rows), self.sharding)
+
+    def _tensorboard(self) -> Any:
+        """The TensorBoard writer (jaxja/run/logging_tb.py: RUN/tensorboard/seed_N/)."""
+        from jaxja.run.logging_tb import TensorBoardWriter
+
+        return TensorBoardWriter(self.out, self.config.to_json(),
+                                 range(self.seed, self.seed + self.num_seeds))
 
     def _prepare(self, resume: bool, overwrite: bool) -> str | None:
         """Process 0: check `out`, lock it, and (resume) read its config and seeds as JSON."""
@@ -375,3 +374,14 @@ def _scalar(x: Any) -> float | int:
     if isinstance(x, float) and not math.isfinite(x):
         return float("nan")
     return round(x, 6) if isinstance(x, float) else x
+
+
+def _checked_new_run(config: TrainConfig, rows: list[dict[str, Any]] | None, num_seeds: int,
+                     devices: int | None) -> TrainConfig:
+    """A new run's settings, validated before its directory is touched: the config, the
+    sweep rows' settings (traced ones only) and the seed devices."""
+    config = config.validate()
+    for row in rows or ():
+        check_row_settings(config, {k: v for k, v in row.items() if k != "seed"})
+    seed_devices(num_seeds, devices, config.env_devices)
+    return config
