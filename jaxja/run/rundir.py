@@ -136,6 +136,11 @@ def read_config(run_dir: pathlib.Path) -> tuple[TrainConfig, int, int]:
         config = TrainConfig.from_dict(read_json(path)).validate()
     except (ValueError, TypeError, KeyError) as err:
         raise RunDirError(f"{path}: {err}") from None
+    return (config, *read_seeds(run_dir))
+
+
+def read_seeds(run_dir: pathlib.Path) -> tuple[int, int]:
+    """(num_seeds, first seed) that run.json records; errors name the file and key."""
     meta_path = run_dir / "run.json"
     meta = read_json(meta_path)
     for key in ("num_seeds", "seed"):
@@ -143,7 +148,7 @@ def read_config(run_dir: pathlib.Path) -> tuple[TrainConfig, int, int]:
         if not isinstance(value, int) or isinstance(value, bool) or value < (key == "num_seeds"):
             raise RunDirError(f"{meta_path}: {key}={value!r} must be an integer >= "
                               f"{int(key == 'num_seeds')}")
-    return config, meta["num_seeds"], meta["seed"]
+    return meta["num_seeds"], meta["seed"]
 
 
 def write_config(run_dir: pathlib.Path, config: TrainConfig, num_seeds: int, seed: int,
@@ -314,8 +319,8 @@ class RunDir:
         return read_config(self.path)
 
     def rows(self) -> list[dict[str, Any]]:
-        """The lanes the run trains: a sweep's rows, or one per seed."""
-        _, num_seeds, seed = self.config()
+        """The lanes the run trains: a sweep's rows, or one per seed (run.json alone)."""
+        num_seeds, seed = read_seeds(self.path)
         return read_run_rows(self.path) or default_rows(seed, num_seeds)
 
     def devices(self) -> int | None:
