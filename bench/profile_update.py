@@ -36,6 +36,8 @@ from machine import machine  # bench/machine.py (scripts run from bench/)
 from train_throughput import CONFIGS, make_config, matmul_gflops
 
 from jaxja.agents.io import add_time, agent_major
+from jaxja.agents.policy import one_image
+from jaxja.algos.env_split import unsplit
 from jaxja.algos.experts import per_agent
 from jaxja.algos.hparams import settings
 from jaxja.algos.ppo import (
@@ -47,7 +49,6 @@ from jaxja.algos.ppo import (
     make_ppo,
     ppo_loss,
     ppo_optimizer,
-    ppo_update,
     run_epochs,
     select_envs,
 )
@@ -111,8 +112,10 @@ def profile(name: str, method: str, repeats: int) -> dict:
     hs = settings(cfg)
     tx = ppo_optimizer(hs)
     collect = jit(functools.partial(collect_trajectory, tenv, agents, cfg.rollout_len))
+    mb_obs, obs_axes = one_image(mb.obs)  # the image once, as loss_grads reads it
+    mb = mb._replace(obs=mb_obs)
     forward = jax.vmap(functools.partial(ppo_loss, agents.model, cfg, hs),
-                       in_axes=(0, Batch(0, 0, None, 0, 0, 0, 0, 0)))
+                       in_axes=(0, Batch(0, obs_axes, None, 0, 0, 0, 0, 0)))
     grads, _ = jit(functools.partial(loss_grads, agents.model, cfg, hs))(state.params, mb)
 
     def adam(params, opt_state, grads):
@@ -127,9 +130,10 @@ def profile(name: str, method: str, repeats: int) -> dict:
         "forward + backward (1 minibatch)": (
             jit(functools.partial(loss_grads, agents.model, cfg, hs)), (state.params, mb)),
         "Adam (1 step)": (jit(adam), (state.params, state.opt_state, grads)),
-        "epochs": (jit(functools.partial(run_epochs, agents.model, per_agent(tx), cfg, hs)),
+        "epochs": (jit(unsplit(functools.partial(run_epochs, agents.model, per_agent(tx), cfg,
+                                                 hs))),
                    (state.params, state.opt_state, data, jax.random.PRNGKey(1))),
-        "update": (jit(functools.partial(ppo_update, tenv, agents, tx, cfg, hs)), (state,)),
+        "update": (jit(learner.update), (state,)),
     }
     seconds = {k: best_of(f, a, repeats) for k, (f, a) in parts.items()}
     steps = cfg.num_epochs * cfg.num_minibatches

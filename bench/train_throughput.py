@@ -58,7 +58,6 @@ import jax
 import jax.numpy as jnp
 from machine import machine  # bench/machine.py (scripts run from bench/)
 
-from jaxja.algos.env_split import ENV_AXIS, run_mesh, split_envs
 from jaxja.config import PRESETS, preset
 from jaxja.config.compiler import jit
 
@@ -168,19 +167,18 @@ def time_calls(step, state, repeats: int) -> tuple[Any, float, list[float]]:
 
 
 # ----- FLOPs -------------------------------------------------------------------------------------
-def ppo_pieces(cfg, axis=None):
+def ppo_pieces(cfg):
     """(learner, update(state) -> (state, metrics), rollout(state), grad(params, batch)): the
-    module-level functions of jaxja/algos/ppo.py wired as make_ppo wires them (`axis`: the update
-    of one device's envs, `jaxja.algos.env_split`)."""
+    learner's update (its envs split over `cfg.env_devices` host devices) and the module-level
+    functions of jaxja/algos/ppo.py wired as make_ppo wires them."""
     from jaxja.algos.hparams import settings
     from jaxja.algos.learner import training_env
-    from jaxja.algos.ppo import collect_trajectory, loss_grads, make_ppo, ppo_optimizer, ppo_update
+    from jaxja.algos.ppo import collect_trajectory, loss_grads, make_ppo
 
     learner = make_ppo(cfg)
     env, agents, cfg = training_env(learner.env), learner.agents, learner.config
     hs = settings(cfg)
-    tx = ppo_optimizer(hs)
-    return (learner, lambda s: ppo_update(env, agents, tx, cfg, hs, s, axis=axis),
+    return (learner, learner.update,
             lambda s: collect_trajectory(env, agents, cfg.rollout_len, s),
             lambda params, batch: loss_grads(agents.model, cfg, hs, params, batch))
 
@@ -275,14 +273,12 @@ def work_ppo(name: str, method: str, quick: bool, repeats: int, env_devices: int
     (`jaxja.algos.env_split`, as `jaxja train --env-devices`)."""
     cfg = make_config(name, method, quick).replace(env_devices=env_devices)
     split = env_devices > 1
-    learner, update, _, _ = ppo_pieces(cfg, ENV_AXIS if split else None)
+    learner, update, _, _ = ppo_pieces(cfg)
     rec = base_record(cfg, name, method, learner.env, 1)
     rec["loadavg"] = load()
     mm_before = matmul_gflops()
     state = block(learner.init(jax.random.PRNGKey(0)))
     if split:
-        local = update
-        update = split_envs(lambda s, _: local(s), run_mesh(1, env_devices), state)
         rec["env_devices"] = env_devices
     compiled, lower_s, compile_s = compile_timed(update, state)
     _, first, times = time_calls(lambda s: compiled(s)[0], state, repeats)

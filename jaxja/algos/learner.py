@@ -1,8 +1,9 @@
 """What every learner shares: the `Learner` interface, the optimiser, the chunk of updates.
 
-A learner is `init(key) -> state` and `chunk(state) -> (state, metrics)`: `chunk` runs
-`config.updates_per_chunk` updates (a `scan` of the learner's `update`) and one greedy
-evaluation. The runner jits and vmaps both over seeds; `make_train` scans `chunk`. The
+A learner is `init(key) -> state`, `update(state) -> (state, metrics)` and
+`chunk(state) -> (state, metrics)`: `chunk` runs `config.updates_per_chunk` updates (a `scan`
+of `update`) and one greedy evaluation. The runner jits and vmaps them over seeds;
+`make_train` scans `chunk`. The
 method-to-learner table is `jaxja.algos.methods.make_learner`, above ppo and maddpg.
 """
 
@@ -33,7 +34,8 @@ class Learner(NamedTuple):
     env: Any  # the unwrapped env (no AutoReset, no EpisodeStats)
     agents: Any  # has initial_carry, act_greedy and has_attention (evaluation's interface)
     init: Callable[[jax.Array], Any]
-    chunk: Callable[[Any], tuple[Any, Metrics]]
+    update: Callable[..., tuple[Any, Metrics]]  # (state, hp=None): one update
+    chunk: Callable[..., tuple[Any, Metrics]]  # (state, hp=None): the updates of a chunk
     evaluate: Callable[[Any, jax.Array], Metrics]
     policy_params: Callable[[Any], Any]  # state -> the parameters greedy evaluation uses
 

@@ -300,17 +300,20 @@ def make_maddpg(config: TrainConfig) -> Learner:
     evaluate = make_evaluate(base_env, agents, config.eval_episodes)
     policy_params = lambda s: s.actor_params  # noqa: E731
 
+    def update(state: MADDPGState, hp: HParams | None = None) -> tuple[MADDPGState, Metrics]:
+        """One update; `hp`: traced settings."""
+        return maddpg_update(make_nets(config, agents, settings(config, hp)), env, config, state)
+
     def chunk(state: MADDPGState, hp: HParams | None = None) -> tuple[MADDPGState, Metrics]:
         """`updates_per_chunk` updates and an evaluation; `hp`: traced settings."""
-        update = functools.partial(maddpg_update, make_nets(config, agents, settings(config, hp)),
-                                   env, config)
-        state, metrics = run_chunk(update, evaluate, policy_params, config.updates_per_chunk,
-                                   state, nan_mean=_LOSSES)
+        state, metrics = run_chunk(lambda s, _: update(s, hp), evaluate, policy_params,
+                                   config.updates_per_chunk, state, nan_mean=_LOSSES)
         nan = jnp.float32(jnp.nan)
         metrics.update(ja_bonus=nan, divergence=nan, shared_top_cell=nan, attention_entropy=nan,
                        grad_steps=state.grad_steps, buffer_size=state.buffer.size)
         return state, metrics
 
     return Learner(config=config, env=base_env, agents=agents,
-                   init=functools.partial(init_state, nets, env, config), chunk=chunk,
+                   init=functools.partial(init_state, nets, env, config), update=update,
+                   chunk=chunk,
                    evaluate=evaluate, policy_params=policy_params)

@@ -10,7 +10,9 @@ One update, in the order `ppo_update` runs it:
    Adam on `ppo_loss`.
 
 `make_ppo(config)` wires them into a `Learner`. Agents share no parameters: parameters and
-optimiser states are stacked on a leading agent axis and everything is vmapped over it.
+optimiser states are stacked on a leading agent axis and everything is vmapped over it. The
+update is written for one device's share of the envs, under the "env" axis that
+`jaxja.algos.env_split` binds (over one device too).
 """
 
 from __future__ import annotations
@@ -239,20 +241,19 @@ def select_envs(batch: Batch, idx: jax.Array) -> Batch:
 
 
 def run_epochs(model: Any, tx: optax.GradientTransformation, config: TrainConfig,
-               hs: PPOSettings, params: Any, opt_state: Any, data: Batch, key: jax.Array,
-               axis: str | None = None) -> tuple[Any, Any, Metrics]:
+               hs: PPOSettings, params: Any, opt_state: Any, data: Batch,
+               key: jax.Array) -> tuple[Any, Any, Metrics]:
     """`num_epochs` passes over the envs' sequences in `num_minibatches` random minibatches,
     one step of `tx` (over the stacked agents: `per_agent`) each; the loss terms come out
-    stacked [epochs, minibatches]. Under `axis`
-    (`jaxja.algos.env_split`) `data` is one device's envs and the gradients are averaged over it."""
+    stacked [epochs, minibatches]. Under the "env" axis (`jaxja.algos.env_split`): `data` is
+    one device's envs and the gradients are averaged over the devices."""
     num_envs = data.starts.shape[1]
     mb = num_envs // config.num_minibatches
 
     def minibatch(carry, idx):
         params, opt_state = carry
         grads, aux = loss_grads(model, config, hs, params, select_envs(data, idx))
-        if axis is not None:
-            grads = jax.lax.pmean(grads, axis)
+        grads = jax.lax.pmean(grads, env_split.ENV_AXIS)
         updates, opt_state = tx.update(grads, opt_state, params)
         return (optax.apply_updates(params, updates), opt_state), aux
 
@@ -266,19 +267,16 @@ def run_epochs(model: Any, tx: optax.GradientTransformation, config: TrainConfig
 
 
 def ppo_update(env: Any, agents: Agents, tx: optax.GradientTransformation, config: TrainConfig,
-               hs: PPOSettings, state: PPOState, _: Any = None, experts: Experts | None = None,
-               axis: str | None = None) -> tuple[PPOState, Metrics]:
-    """One update: collect, add the bonus, advantages, epochs of minibatches of `tx` (one
-    agent's optimiser; experts' rows are held, `per_agent`). Under `axis`
-    (`jaxja.algos.env_split`) `state` holds one device's envs."""
+               hs: PPOSettings, state: PPOState, _: Any = None,
+               experts: Experts | None = None) -> tuple[PPOState, Metrics]:
+    """One update of one device's envs, under the "env" axis (`jaxja.algos.env_split`; of
+    size 1 when unsplit): collect, add the bonus, advantages, epochs of minibatches of `tx`
+    (one agent's optimiser; experts' rows are held, `per_agent`)."""
     start = state
-    if axis is not None:  # every device draws its own randomness; all carry on one key
-        next_key, k_device = jax.random.split(state.key)
-        state = state._replace(key=jax.random.fold_in(k_device, jax.lax.axis_index(axis)))
+    state = state._replace(key=env_split.device_key(state.key))  # each device its own draws
     state, traj = collect_trajectory(env, agents, config.rollout_len, state)
-    if axis is not None:  # the env steps of every device's envs
-        taken = (state.env_steps - start.env_steps) * jax.lax.psum(1, axis)
-        state = state._replace(env_steps=start.env_steps + taken)
+    taken = jax.lax.psum(state.env_steps - start.env_steps, env_split.ENV_AXIS)  # all devices'
+    state = state._replace(env_steps=start.env_steps + taken)
     train = add_bonus(config, hs, traj, start.env_steps)
     last_values = agents.value(state.params, state.carry, add_time(agent_major(state.obs)),
                                state.starts[None])
@@ -290,7 +288,7 @@ def ppo_update(env: Any, agents: Agents, tx: optax.GradientTransformation, confi
     key, k_epochs = jax.random.split(state.key)
     stacked = per_agent(tx, None if experts is None else experts.frozen)
     params, opt_state, aux = run_epochs(agents.model, stacked, config, hs, state.params,
-                                        state.opt_state, data, k_epochs, axis)
+                                        state.opt_state, data, k_epochs)
     metrics = {k: v.mean() for k, v in aux.items()}
     finite = jnp.isfinite(jnp.stack([aux["loss"].sum(), aux["value_loss"].sum()])).all()
     metrics.update(train_return_sum=traj.episode_return.sum(),
@@ -300,9 +298,8 @@ def ppo_update(env: Any, agents: Agents, tx: optax.GradientTransformation, confi
                    beta=train.beta,
                    env_reward=traj.rewards.sum(0).mean(), loss_finite=finite,
                    reward_finite=jnp.isfinite(traj.rewards).all())
-    if axis is not None:
-        metrics, key = env_split.reduce_metrics(metrics, axis), next_key
-    state = state._replace(params=params, opt_state=opt_state, key=key,
+    metrics = env_split.reduce_metrics(metrics)
+    state = state._replace(params=params, opt_state=opt_state, key=env_split.first_device(key),
                            updates=state.updates + 1)
     return state, metrics
 
@@ -313,36 +310,37 @@ def ppo_optimizer(hs: PPOSettings) -> optax.GradientTransformation:
 
 
 def make_ppo(config: TrainConfig, mesh: Any = None, experts: Experts | None = None) -> Learner:
-    """The PPO learner; with `config.env_devices` > 1 its updates split each seed's envs over
-    the "env" axis of `mesh` (default: the first env_devices local devices). `experts`: frozen
-    agents, whose rows are put back after every update."""
+    """The PPO learner; its updates split each seed's envs over the "env" axis of `mesh`
+    (default: the first env_devices local devices; one device: unsplit). `experts`: frozen
+    agents, whose rows are held through every update."""
     config = config.validate()
     base_env = config.make_env()
     env = training_env(base_env)
     agents = Agents(config.net, base_env.num_agents, attention=config.method != "ippo")
     tx = ppo_optimizer(settings(config))
     init = functools.partial(init_state, env, agents, tx, config.num_envs)
-    # Traced only where needed (experts, the env split): tracing the init costs ~0.5 s.
-    state_like = functools.cache(lambda: jax.eval_shape(init, jax.random.PRNGKey(0)))
-    if experts is not None:
-        check_fits(experts, state_like().params)
+    if experts is not None:  # tracing the init costs ~0.5 s: only here
+        check_fits(experts, jax.eval_shape(init, jax.random.PRNGKey(0)).params)
     evaluate = make_evaluate(base_env, agents, config.eval_episodes, config.divergence,
                              config.aggregation, config.clip_threshold)
     policy_params = lambda s: s.params  # noqa: E731
 
+    def update(state: PPOState, hp: HParams | None = None) -> tuple[PPOState, Metrics]:
+        """One update of the whole state; `hp`: traced settings."""
+        hs = settings(config, hp)
+        local = functools.partial(ppo_update, env, agents, ppo_optimizer(hs), config, hs,
+                                  experts=experts)
+        # the mesh made here, not before: a learner is also made to evaluate a split run
+        return env_split.split_envs(local, mesh or env_split.run_mesh(1, config.env_devices))(
+            state)
+
     def chunk(state: PPOState, hp: HParams | None = None) -> tuple[PPOState, Metrics]:
         """`updates_per_chunk` updates and an evaluation; `hp`: traced settings."""
-        hs = settings(config, hp)
-        update = functools.partial(ppo_update, env, agents, ppo_optimizer(hs), config, hs,
-                                   experts=experts)
-        if config.env_devices > 1:
-            update = env_split.split_envs(
-                functools.partial(update, axis=env_split.ENV_AXIS),
-                mesh or env_split.run_mesh(1, config.env_devices), state_like())
-        return run_chunk(update, evaluate, policy_params, config.updates_per_chunk, state,
+        return run_chunk(lambda s, _: update(s, hp), evaluate, policy_params,
+                         config.updates_per_chunk, state,
                          nan_mean=("ja_bonus", "divergence", "shared_top_cell",
                                    "attention_entropy"))
 
     return Learner(config=config, env=base_env, agents=agents,
-                   init=functools.partial(init, experts=experts),
+                   init=functools.partial(init, experts=experts), update=update,
                    chunk=chunk, evaluate=evaluate, policy_params=policy_params)

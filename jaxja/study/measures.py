@@ -93,18 +93,13 @@ def update_costs(configs: dict[str, TrainConfig], repeats: int) -> dict[str, dic
     """FLOPs (XLA's estimate) and median wall time of one training update of one seed, for
     each config; the updates are timed in turn (one of each per round), so that a change of
     the machine's load hits every config alike."""
-    from jaxja.algos.hparams import settings
-    from jaxja.algos.learner import training_env
     from jaxja.algos.methods import make_learner
-    from jaxja.algos.ppo import ppo_optimizer, ppo_update
 
     programs, states, flops, agents = {}, {}, {}, {}
     times: dict[str, list[float]] = {name: [] for name in configs}
     for name, config in configs.items():
         learner = make_learner(config)
-        hs = settings(learner.config)
-        update = jit(lambda s, lr=learner, hs=hs: ppo_update(
-            training_env(lr.env), lr.agents, ppo_optimizer(hs), lr.config, hs, s)[0])
+        update = jit(lambda s, lr=learner: lr.update(s)[0])
         states[name] = jit(learner.init)(jax.random.PRNGKey(0))
         programs[name] = update.lower(states[name]).compile()
         cost = programs[name].cost_analysis()

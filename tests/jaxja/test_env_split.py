@@ -87,7 +87,7 @@ def tiny_learner():
 def _local_update(learner):
     cfg, hs = learner.config, settings(learner.config)
     return lambda s: ppo_update(training_env(learner.env), learner.agents, ppo_optimizer(hs),
-                                cfg, hs, s, axis=ENV_AXIS)
+                                cfg, hs, s)
 
 
 def test_a_gradient_step_is_adam_on_the_mean_of_the_devices_gradients(tiny_learner):
@@ -119,7 +119,7 @@ def test_a_gradient_step_is_adam_on_the_mean_of_the_devices_gradients(tiny_learn
 
     stacked = jax.tree.map(lambda *x: jnp.stack(x), *shards)
     run = lambda d: run_epochs(model, per_agent(tx), cfg, hs, state.params,  # noqa: E731
-                               state.opt_state, d, jax.random.PRNGKey(0), ENV_AXIS)[0]
+                               state.opt_state, d, jax.random.PRNGKey(0))[0]
     got = jax.vmap(run, axis_name=ENV_AXIS)(stacked)
     for k in range(K):
         chex.assert_trees_all_close(jax.tree.map(lambda x, k=k: x[k], got), want,
@@ -139,13 +139,38 @@ def test_the_split_update_counts_every_env_and_keeps_one_key_and_one_set_of_para
         np.testing.assert_array_equal(value[0], value[1], err_msg=name)
     assert not np.array_equal(new.key, state.key)
     # every device drew its own actions: two devices starting from the same envs differ
+    after, _, _ = emulate(_local_update(learner), _twin(state))
+    assert any(not np.array_equal(x[:4], x[4:]) for x in jax.tree.leaves(after.obs))
+
+
+def _twin(state):
+    """The first 4 envs of `state`, twice: two devices starting from the same envs."""
     twin = state._replace(**{f: jax.tree.map(lambda x: jnp.concatenate([x[:4], x[:4]]),
                                              getattr(state, f))
                              for f in ("env_state", "obs", "starts")})
-    twin = twin._replace(carry=jax.tree.map(lambda x: jnp.concatenate([x[:, :4]] * 2, 1),
+    return twin._replace(carry=jax.tree.map(lambda x: jnp.concatenate([x[:, :4]] * 2, 1),
                                             state.carry))
-    after, _, _ = emulate(_local_update(learner), twin)
-    assert any(not np.array_equal(x[:4], x[4:]) for x in jax.tree.leaves(after.obs))
+
+
+def test_device_zero_draws_with_the_updates_own_key(tiny_learner):
+    """Device 0 steps its envs as a rollout from the update's own key does, and every device
+    carries on with its next key: an update over one env device draws what PPO without a
+    split draws (the random stream of runs from before every update ran under the axis)."""
+    learner, state = tiny_learner
+    after, shards, _ = emulate(_local_update(learner), _twin(state))
+    mine = jax.tree.map(lambda x: x[0], shards)  # device 0's share after the update
+    first4 = lambda tree: jax.tree.map(lambda x: x[:4], tree)  # noqa: E731
+    first = state._replace(env_state=first4(state.env_state), obs=first4(state.obs),
+                           starts=state.starts[:4],
+                           carry=jax.tree.map(lambda x: x[:, :4], state.carry))
+    rolled, _ = jax.jit(lambda s: collect_trajectory(
+        training_env(learner.env), learner.agents, learner.config.rollout_len, s))(first)
+    chex.assert_trees_all_equal(mine.env_state, rolled.env_state)
+    chex.assert_trees_all_equal(mine.obs, rolled.obs)
+    np.testing.assert_array_equal(shards.key[1], jax.random.split(rolled.key)[0])
+    assert any(not np.array_equal(x[4:], y)  # device 1 drew its own
+               for x, y in zip(jax.tree.leaves(after.obs), jax.tree.leaves(rolled.obs),
+                               strict=True))
 
 
 def test_bad_env_device_layouts_are_named_before_anything_compiles():
@@ -203,7 +228,7 @@ TWO_DEVICES = textwrap.dedent("""
     learner = make_ppo(cfg)
     state = jax.jit(learner.init)(jax.random.PRNGKey(5))
     local = _local_update(learner)
-    split = split_envs(lambda s, _: local(s), run_mesh(1, 2), state)
+    split = split_envs(lambda s, _: local(s), run_mesh(1, 2))
     got, m_got = jax.jit(split)(state)
     want, _, m_want = emulate(local, state)
     chex.assert_trees_all_close(got, want, rtol=1e-5, atol=1e-6)

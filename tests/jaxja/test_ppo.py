@@ -11,7 +11,7 @@ import pytest
 
 from jaxja.algos.hparams import settings
 from jaxja.algos.learner import training_env
-from jaxja.algos.ppo import add_bonus, collect_trajectory, make_ppo, ppo_optimizer, ppo_update
+from jaxja.algos.ppo import add_bonus, collect_trajectory, make_ppo
 from jaxja.config import preset
 from jaxja.run.machine import cpu_model, read_machines
 from jaxja.run.rundir import RunDirError
@@ -48,10 +48,7 @@ def one_update():
                       "ja_beta0": tiny(method="ja", beta_max=0.0)}.items():
         learner = make_ppo(cfg)
         state = jax.jit(learner.init)(jax.random.PRNGKey(3))
-        hs = settings(learner.config)
-        update = lambda s, lr=learner, hs=hs: ppo_update(training_env(lr.env), lr.agents,
-                                                         ppo_optimizer(hs), lr.config, hs, s)
-        new, metrics = jax.jit(update)(state)
+        new, metrics = jax.jit(learner.update)(state)
         out[name] = (state, new, metrics)
     return out
 
