@@ -51,6 +51,7 @@ from jaxja.algos.learner import (
     training_env,
 )
 from jaxja.config import TrainConfig
+from jaxja_envs.rollout import RolloutEnd, Trajectory, rollout_from
 
 LOGIT_REG = 1e-3  # openai/maddpg: p_loss = -mean(q) + 1e-3 * mean(square(logits))
 
@@ -157,31 +158,35 @@ def explore(key: jax.Array, logits: jax.Array, temperature: Any) -> jax.Array:
     return jnp.argmax(gumbel_softmax(key, logits, temperature), -1).astype(jnp.int32)
 
 
-def act(nets: Nets, env: Any, config: TrainConfig, st: MADDPGState, _: Any = None):
-    """One exploring step of every env (`explore`): the state after it and (transitions [N],
-    finished return, finished episodes, policy entropy)."""
-    N = st.obs.direction.shape[0]
-    key, k_act, k_env = jax.random.split(st.key, 3)
-    logits = nets.agents.logits_of(st.actor_params, agent_major(st.obs))  # [A, N, n]
-    actions = explore(k_act, logits, nets.hs.gumbel_temperature)
-    obs, env_state, reward, done, info = jax.vmap(env.step)(
-        jax.random.split(k_env, N), st.env_state, actions.T)
-    trans = replay.make_transitions(st.obs, actions.T, reward, info)
-    out = (trans, *finished_episodes(info, done), entropy(logits).mean())
-    return st._replace(env_state=env_state, obs=obs, key=key), out
+def _exploring(nets: Nets, params: Any) -> Any:
+    """The rollout's policy: every agent's exploring action (`explore`); out: the policy's
+    entropy."""
+    def policy(carry, obs, first, key):
+        logits = nets.agents.logits_of(params, agent_major(obs))  # [A, N, n]
+        return carry, explore(key, logits, nets.hs.gumbel_temperature).T, entropy(logits).mean()
+    return policy
+
+
+def _kept(step: Trajectory) -> tuple[replay.Transition, jax.Array, jax.Array, jax.Array]:
+    """What MADDPG keeps of a rollout step: (transitions [N], finished return, finished
+    episodes, policy entropy)."""
+    trans = replay.make_transitions(step.obs, step.actions, step.reward, step.info)
+    return (trans, *finished_episodes(step.info, step.done), step.out)
 
 
 def collect_and_store(nets: Nets, env: Any, config: TrainConfig,
                       state: MADDPGState) -> tuple[MADDPGState, Metrics]:
-    """`rollout_len` steps of every env, their T * N transitions written to the buffer."""
+    """`rollout_len` steps of every env (`jaxja_envs.rollout.rollout_from`), their T * N
+    transitions written to the buffer."""
     T, N = config.rollout_len, config.num_envs
-    # The buffer stays out of the scan's carry; the transitions go in at once.
-    buffer = state.buffer
-    step = functools.partial(act, nets, env, config)
-    state, (trans, ep_return, episodes, ent) = jax.lax.scan(
-        step, state._replace(buffer=None), None, length=T)
+    start = RolloutEnd(obs=state.obs, state=state.env_state, carry=(),
+                       first=jnp.zeros((N,), bool), key=state.key)
+    end, (trans, ep_return, episodes, ent) = rollout_from(
+        env, _exploring(nets, state.actor_params), start, T, _kept)
     trans = jax.tree.map(lambda x: x.reshape((T * N,) + x.shape[2:]), trans)
-    state = state._replace(buffer=replay.add(buffer, trans), env_steps=state.env_steps + T * N)
+    state = state._replace(env_state=end.state, obs=end.obs, key=end.key,
+                           buffer=replay.add(state.buffer, trans),
+                           env_steps=state.env_steps + T * N)
     return state, {"train_return_sum": ep_return.sum(), "train_episodes": episodes.sum(),
                    "entropy": ent.mean(), "reward_finite": jnp.isfinite(trans.rewards).all()}
 

@@ -42,6 +42,7 @@ from jaxja.algos.learner import (
     training_env,
 )
 from jaxja.config import TrainConfig
+from jaxja_envs.rollout import RolloutEnd, Trajectory, rollout_from
 
 
 class PPOState(NamedTuple):
@@ -113,30 +114,39 @@ def init_state(env: Any, agents: Agents, tx: optax.GradientTransformation, num_e
 
 
 # ----- 1. acting ---------------------------------------------------------------------------------
-def _rollout_step(env: Any, agents: Agents, st: PPOState, _) -> tuple[PPOState, Rollout]:
-    """One vectorised step of every env; the Rollout fields come out time-major."""
-    A, N = agents.num_agents, st.starts.shape[0]
-    key, k_act, k_env = jax.random.split(st.key, 3)
-    carry, logits, values, maps = agents.apply(st.params, st.carry, add_time(agent_major(st.obs)),
-                                               st.starts[None])
-    actions, log_probs = agents.sample(k_act, logits[:, 0])
-    obs, env_state, reward, done, info = jax.vmap(env.step)(
-        jax.random.split(k_env, N), st.env_state, actions.T)
+def _acting(agents: Agents, params: Any) -> Any:
+    """The rollout's policy: every agent's step, sampled; out: (the carry after it, log-probs,
+    values, maps), agent-major."""
+    def policy(carry, obs, first, key):
+        carry, logits, values, maps = agents.apply(params, carry, add_time(agent_major(obs)),
+                                                   first[None])
+        actions, log_probs = agents.sample(key, logits[:, 0])
+        return carry, actions.T, (carry, log_probs, values[:, 0], maps)
+    return policy
 
-    # A time-out bootstraps from its final observation; the value net is run on it only on
-    # steps where some env timed out.
-    def final_value():
-        return agents.value(st.params, carry, add_time(agent_major(info["final_obs"])),
-                            jnp.zeros((1, N), bool))[:, 0]
 
-    final_values = jax.lax.cond(info["truncated"].any(), final_value, lambda: jnp.zeros((A, N)))
-    episode_return, episodes = finished_episodes(info, done)
-    out = Rollout(obs=shared_image(st.obs), starts=st.starts, actions=actions,
-                  log_probs=log_probs, values=values[:, 0], final_values=final_values,
-                  rewards=reward.T, terminated=info["terminated"], truncated=info["truncated"],
-                  done=done, maps=None if maps is None else maps[:, 0].swapaxes(0, 1),
-                  episode_return=episode_return, episodes=episodes)
-    return st._replace(env_state=env_state, obs=obs, starts=done, carry=carry, key=key), out
+def _kept(agents: Agents, params: Any) -> Any:
+    """What PPO keeps of a rollout step: a `Rollout` step (the image once, agent-major fields);
+    a time-out bootstraps from its final observation, the value net run on it only on steps
+    where some env timed out."""
+    def keep(step: Trajectory) -> Rollout:
+        carry, log_probs, values, maps = step.out
+        A, N = values.shape
+
+        def final_value():
+            return agents.value(params, carry, add_time(agent_major(step.info["final_obs"])),
+                                jnp.zeros((1, N), bool))[:, 0]
+
+        final_values = jax.lax.cond(step.info["truncated"].any(), final_value,
+                                    lambda: jnp.zeros((A, N)))
+        episode_return, episodes = finished_episodes(step.info, step.done)
+        return Rollout(obs=shared_image(step.obs), starts=step.first, actions=step.actions.T,
+                       log_probs=log_probs, values=values, final_values=final_values,
+                       rewards=step.reward.T, terminated=step.info["terminated"],
+                       truncated=step.info["truncated"], done=step.done,
+                       maps=None if maps is None else maps[:, 0].swapaxes(0, 1),
+                       episode_return=episode_return, episodes=episodes)
+    return keep
 
 
 _PER_AGENT = ("actions", "log_probs", "values", "final_values", "rewards")
@@ -144,17 +154,21 @@ _PER_AGENT = ("actions", "log_probs", "values", "final_values", "rewards")
 
 def collect_trajectory(env: Any, agents: Agents, num_steps: int,
                        state: PPOState) -> tuple[PPOState, Rollout]:
-    """`num_steps` steps of every env: (the state after them, the trajectory: the agent
-    axis first for the per-agent fields the loss is vmapped over; the image once, [T, N, ...],
-    and the maps [T, N, A, H, W], as the bonus reads them)."""
-    state, traj = jax.lax.scan(functools.partial(_rollout_step, env, agents), state, None,
-                               length=num_steps)
+    """`num_steps` steps of every env (`jaxja_envs.rollout.rollout_from`): (the state after
+    them, the trajectory: the agent axis first for the per-agent fields the loss is vmapped
+    over; the image once, [T, N, ...], and the maps [T, N, A, H, W], as the bonus reads
+    them)."""
+    start = RolloutEnd(obs=state.obs, state=state.env_state, carry=state.carry,
+                       first=state.starts, key=state.key)
+    end, traj = rollout_from(env, _acting(agents, state.params), start, num_steps,
+                             _kept(agents, state.params))
     agent_first = lambda x: x.swapaxes(0, 1)  # noqa: E731  [T, A, ...] -> [A, T, ...]
     traj = traj._replace(**{f: jax.tree.map(agent_first, getattr(traj, f)) for f in _PER_AGENT},
                          obs=jax.tree.map(agent_first, traj.obs._replace(image=None))._replace(
                              image=traj.obs.image))
     num_envs = state.starts.shape[0]
-    return state._replace(env_steps=state.env_steps + num_steps * num_envs), traj
+    return state._replace(env_state=end.state, obs=end.obs, starts=end.first, carry=end.carry,
+                          key=end.key, env_steps=state.env_steps + num_steps * num_envs), traj
 
 
 # ----- 2. the bonus ------------------------------------------------------------------------------

@@ -3,7 +3,9 @@ maddpg_* keys, and options since removed, off) still read, resume and evaluate.
 
 tests/data/old-run-ippo is a tiny run (`jaxja train --preset tiny --env Meetup --method ippo
 --seeds 2`) written by that older version, with its checkpoint after chunk 1 of 2 and both
-chunks' metrics: resuming it must recompute chunk 2 exactly as the older version did.
+chunks' metrics: resuming it must recompute chunk 2's training exactly as the older version
+did. Its greedy evaluation draws other episodes since the rollout primitive's keys changed
+(each step's key split in three, as training splits it), so those columns are recomputed.
 """
 
 import csv
@@ -57,7 +59,14 @@ def test_the_old_run_resumes_to_the_older_versions_metrics(tmp_path):
     subprocess.run([sys.executable, "-m", "jaxja", "train", "--out", str(run_dir), "--resume",
                     "--no-progress", "--no-attention"], check=True, env=env,
                    capture_output=True)
-    assert _rows(run_dir / "metrics.csv") == old_rows  # chunk 2 recomputed, bitwise
+    new_rows = _rows(run_dir / "metrics.csv")
+    assert [r["chunk"] for r in new_rows] == [r["chunk"] for r in old_rows]
+    trained = lambda rows: [{k: v for k, v in r.items() if not k.startswith("eval_")}  # noqa: E731
+                            for r in rows]
+    assert trained(new_rows) == trained(old_rows)  # chunk 2's training recomputed, bitwise
+    assert [r.keys() for r in new_rows] == [r.keys() for r in old_rows]
+    kept = [r for r in new_rows if r["chunk"] == "0"]
+    assert kept == [r for r in old_rows if r["chunk"] == "0"]  # chunk 1's rows as written
     result = evaluate_run(run_dir, episodes=2)
     assert result["env_steps"] == 256 and len(result["per_seed"]["eval_return"]) == 2
 

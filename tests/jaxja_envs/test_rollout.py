@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxja_envs
-from jaxja_envs.rollout import random_policy, rollout
+from jaxja_envs.rollout import random_policy, rollout, rollout_from
 
 ENV = jaxja_envs.make("Meetup", size=5, num_landmarks=1, max_steps=3)
 
@@ -60,3 +60,30 @@ def test_the_policy_carry_threads_through_the_steps():
     end, traj = run(ENV, counting, jax.random.key(3), 5, 2, jnp.int32(10))
     assert int(end.carry) == 15
     np.testing.assert_array_equal(traj.out, [10, 11, 12, 13, 14])
+
+
+def test_going_on_from_the_end_is_one_longer_rollout():
+    """`rollout_from(end)` continues where `rollout` stopped: 3 steps then 4 are the 7 steps
+    of one rollout, with the envs' states, the carry, the first flags and the key carried."""
+    auto = jaxja_envs.AutoReset(ENV)
+
+    def counting(carry, obs, first, key):  # random actions, a carry that counts
+        n = obs.direction.shape[0]
+        actions = jax.random.randint(key, (n, ENV.num_agents), 0, ENV.num_actions)
+        return carry + 1, actions, carry
+
+    whole_end, whole = run(auto, counting, jax.random.key(4), 7, 3, jnp.int32(0))
+    part_end, part = run(auto, counting, jax.random.key(4), 3, 3, jnp.int32(0))
+    end, rest = jax.jit(lambda e: rollout_from(auto, counting, e, 4))(part_end)
+    joined = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), part, rest)
+    chex.assert_trees_all_equal(joined._replace(alive=None), whole._replace(alive=None))
+    chex.assert_trees_all_equal(end, whole_end)
+    assert np.asarray(rest.alive[0]).all()  # alive counts from the start it is given
+
+
+def test_keep_is_what_a_step_stores():
+    keep = lambda step: (step.reward.sum(-1), step.first)  # noqa: E731
+    _, whole = run(ENV, random_policy(ENV), jax.random.key(5), 4, 2)
+    start, _ = run(ENV, random_policy(ENV), jax.random.key(5), 0, 2)  # the envs reset
+    _, kept = jax.jit(lambda s: rollout_from(ENV, random_policy(ENV), s, 4, keep))(start)
+    chex.assert_trees_all_equal(kept, (whole.reward.sum(-1), whole.first))
