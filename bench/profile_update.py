@@ -36,7 +36,7 @@ from machine import machine  # bench/machine.py (scripts run from bench/)
 from train_throughput import CONFIGS, make_config, matmul_gflops
 
 from jaxja.agents.io import add_time, agent_major
-from jaxja.agents.policy import one_image
+from jaxja.agents.policy import agents_in_axes
 from jaxja.algos.env_split import unsplit
 from jaxja.algos.experts import per_agent
 from jaxja.algos.hparams import settings
@@ -112,7 +112,7 @@ def profile(name: str, method: str, repeats: int) -> dict:
     hs = settings(cfg)
     tx = ppo_optimizer(hs)
     collect = jit(functools.partial(collect_trajectory, tenv, agents, cfg.rollout_len))
-    mb_obs, obs_axes = one_image(mb.obs)  # the image once, as loss_grads reads it
+    mb_obs, obs_axes = agents_in_axes(mb.obs)  # the image once, as loss_grads reads it
     mb = mb._replace(obs=mb_obs)
     forward = jax.vmap(functools.partial(ppo_loss, agents.model, cfg, hs),
                        in_axes=(0, Batch(0, obs_axes, None, 0, 0, 0, 0, 0)))

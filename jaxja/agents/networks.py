@@ -46,7 +46,8 @@ def _lstm_cell(size: int) -> nn.OptimizedLSTMCell:
     return nn.OptimizedLSTMCell(size, recurrent_kernel_init=orthogonal(), name="lstm")
 
 
-def _field(obs: Any, name: str) -> Any:
+def _obs_field(obs: Any, name: str) -> Any:
+    """A field of an Observation, or of a dict of its fields (None where it has none)."""
     if isinstance(obs, Mapping):
         return obs.get(name)
     return getattr(obs, name, None)
@@ -58,16 +59,16 @@ def scalar_inputs(obs: Any, cfg: NetConfig | None = None) -> jax.Array:
     c channels of the cell in front of the agent)."""
     scale = 0.1
     if cfg is not None and cfg.position_scale != "ten":
-        scale = position_scale(cfg, int(max(_field(obs, "image").shape[-3:-1])))
-    position = jnp.asarray(_field(obs, "position")).astype(jnp.float32) * scale
-    direction = jax.nn.one_hot(_field(obs, "direction"), 4, dtype=jnp.float32)
+        scale = position_scale(cfg, int(max(_obs_field(obs, "image").shape[-3:-1])))
+    position = jnp.asarray(_obs_field(obs, "position")).astype(jnp.float32) * scale
+    direction = jax.nn.one_hot(_obs_field(obs, "direction"), 4, dtype=jnp.float32)
     parts = [position, direction]
-    extra = _field(obs, "extra")
+    extra = _obs_field(obs, "extra")
     if extra is not None:
         parts.append(jnp.asarray(extra, jnp.float32))
     if cfg is not None and cfg.front_cell:
-        parts.append(front_cell(cfg, _field(obs, "image"), _field(obs, "position"),
-                                _field(obs, "direction")))
+        parts.append(front_cell(cfg, _obs_field(obs, "image"), _obs_field(obs, "position"),
+                                _obs_field(obs, "direction")))
     return jnp.concatenate(parts, axis=-1)
 
 
@@ -75,13 +76,13 @@ def _image(obs: Any, cfg: NetConfig) -> tuple[jax.Array, jax.Array | None]:
     """(the channels every agent sees alike [T, B, H, W, c], the 3x3 patches of the agent's
     own channels [T, B, H, W, 9k] or None): kept apart so that the conv of the first is
     shared by all agents (`Conv3x3`)."""
-    image = _field(obs, "image")
+    image = _obs_field(obs, "image")
     if image is None or image.ndim != 5:
         shape = None if image is None else tuple(image.shape)
         raise ValueError(f"obs image must be [T, B, H, W, C], got {shape}")
     # raw MiniGrid codes scaled by 1/10 as in the original, unless NetConfig asks otherwise
-    own = agent_patches(cfg, image.shape[-3:-1], _field(obs, "position"),
-                        _field(obs, "direction"))
+    own = agent_patches(cfg, image.shape[-3:-1], _obs_field(obs, "position"),
+                        _obs_field(obs, "direction"))
     return shared_channels(cfg, image), own
 
 

@@ -15,7 +15,7 @@ from jaxja.agents.io import add_time, has_agent_axis
 from jaxja.agents.networks import scalar_inputs
 
 
-def one_image(obs: Any) -> tuple[Any, Any]:
+def agents_in_axes(obs: Any) -> tuple[Any, Any]:
     """(obs with one image, its vmap in_axes): every agent sees the same image (the
     environment contract, `jaxja_envs.Observation`), so the agents' vmap leaves it unbatched
     and the networks' first layer reads it once for all agents. An image already held once
@@ -72,14 +72,14 @@ class Agents:
         """obs_seq fields [A, T, N, ...], starts [T, N] (shared by all agents).
         Returns carry, logits [A, T, N, n_actions], values [A, T, N], maps [A, T, N, H, W]
         (head-mean attention) or None."""
-        obs_seq, obs_axes = one_image(obs_seq)
+        obs_seq, obs_axes = agents_in_axes(obs_seq)
         carry, (logits, values, att) = jax.vmap(
             self.model.apply, in_axes=(0, 0, obs_axes, None))(params, carry, obs_seq, starts)
         maps = None if att is None else mean_attention(att)
         return carry, logits, values, maps
 
     def value(self, params: Any, carry: Any, obs_seq: Any, starts: jax.Array) -> jax.Array:
-        obs_seq, obs_axes = one_image(obs_seq)
+        obs_seq, obs_axes = agents_in_axes(obs_seq)
         return jax.vmap(
             lambda p, c, o, s: self.model.apply(p, c, o, s, method=self.model.value),
             in_axes=(0, 0, obs_axes, None))(params, carry, obs_seq, starts)

@@ -215,17 +215,17 @@ def actor_loss(nets: Nets, params: Any, critic_params: Any,
     return -q.mean() + LOGIT_REG * jnp.mean(logits ** 2)
 
 
-def targets_of(nets: Nets, st: MADDPGState, batch: replay.Transition, discount: jax.Array,
+def targets_of(nets: Nets, state: MADDPGState, batch: replay.Transition, discount: jax.Array,
                key: jax.Array) -> jax.Array:
     """y [A, B] from the target actors' one-hot actions on s' (hard Gumbel-softmax samples, as
     openai/maddpg) and the target critics; `discount` [B] is gamma."""
     nxt = batch.next_obs
     next_image, next_scal = nxt.image, scalar_inputs(nxt, nets.agents.cfg)  # [B, A, F]
-    next_logits = nets.agents.logits(st.target_actor_params, next_image,
+    next_logits = nets.agents.logits(state.target_actor_params, next_image,
                                      next_scal.swapaxes(0, 1), nxt.position.swapaxes(0, 1),
                                      nxt.direction.swapaxes(0, 1))  # [A, B, n]
     next_actions = gumbel_softmax(key, next_logits, nets.hs.gumbel_temperature, hard=True)
-    next_q = critic_q(nets, st.target_critic_params, next_image, next_scal,
+    next_q = critic_q(nets, state.target_critic_params, next_image, next_scal,
                       next_actions.swapaxes(0, 1), nxt)
     return critic_targets(batch.rewards.T, batch.terminated[None], next_q, discount[None])
 
@@ -237,31 +237,32 @@ def apply_grads(tx: optax.GradientTransformation, params: Any, grads: Any,
 
 
 # ----- one gradient step -------------------------------------------------------------------------
-def train_step(nets: Nets, config: TrainConfig, st: MADDPGState, buffer: replay.Buffer,
+def train_step(nets: Nets, config: TrainConfig, state: MADDPGState, buffer: replay.Buffer,
                key: jax.Array) -> tuple[MADDPGState, Metrics]:
     """Sample a batch; every critic, then every actor (with the critics just updated); Polyak."""
     k_sample, k_next, k_actor = jax.random.split(key, 3)
     batch = replay.sample(buffer, k_sample, config.maddpg.batch_size)
     discount = jnp.full((config.maddpg.batch_size,), nets.hs.gamma, jnp.float32)
-    A, tau = st.obs.direction.shape[1], nets.hs.tau
+    A, tau = state.obs.direction.shape[1], nets.hs.tau
     image, scal = batch.obs.image, scalar_inputs(batch.obs, nets.agents.cfg)  # [B, A, F]
     actions = jax.nn.one_hot(batch.actions, config.net.num_actions)  # [B, A, n]
-    y = targets_of(nets, st, batch, discount, k_next)
+    y = targets_of(nets, state, batch, discount, k_next)
     critic_grad = jax.vmap(jax.value_and_grad(functools.partial(critic_loss, nets), has_aux=True),
                            in_axes=(0, None, None, None, None, 0))
-    (c_loss, q), c_grads = critic_grad(st.critic_params, image, scal, actions, batch.obs, y)
-    critic_params, c_opt = apply_grads(nets.tx, st.critic_params, c_grads, st.critic_opt_state)
+    (c_loss, q), c_grads = critic_grad(state.critic_params, image, scal, actions, batch.obs, y)
+    critic_params, c_opt = apply_grads(nets.tx, state.critic_params, c_grads,
+                                       state.critic_opt_state)
     actor_grad = jax.vmap(jax.value_and_grad(functools.partial(actor_loss, nets)),
                           in_axes=(0, 0, 0, 0, None, None, None, None))
-    a_loss, a_grads = actor_grad(st.actor_params, critic_params, jnp.arange(A),
+    a_loss, a_grads = actor_grad(state.actor_params, critic_params, jnp.arange(A),
                                  jax.random.split(k_actor, A), image, scal, actions, batch.obs)
-    actor_params, a_opt = apply_grads(nets.tx, st.actor_params, a_grads, st.actor_opt_state)
-    st = st._replace(
+    actor_params, a_opt = apply_grads(nets.tx, state.actor_params, a_grads, state.actor_opt_state)
+    state = state._replace(
         actor_params=actor_params, critic_params=critic_params,
-        target_actor_params=polyak(st.target_actor_params, actor_params, tau),
-        target_critic_params=polyak(st.target_critic_params, critic_params, tau),
-        actor_opt_state=a_opt, critic_opt_state=c_opt, grad_steps=st.grad_steps + 1)
-    return st, {"critic_loss": c_loss.mean(), "actor_loss": a_loss.mean(), "q_mean": q.mean()}
+        target_actor_params=polyak(state.target_actor_params, actor_params, tau),
+        target_critic_params=polyak(state.target_critic_params, critic_params, tau),
+        actor_opt_state=a_opt, critic_opt_state=c_opt, grad_steps=state.grad_steps + 1)
+    return state, {"critic_loss": c_loss.mean(), "actor_loss": a_loss.mean(), "q_mean": q.mean()}
 
 
 _LOSSES = ("critic_loss", "actor_loss", "q_mean")

@@ -27,7 +27,7 @@ import optax
 
 from jaxja.agents import bonus, mean_attention
 from jaxja.agents.io import add_time, agent_major, shared_image
-from jaxja.agents.policy import Agents, one_image
+from jaxja.agents.policy import Agents, agents_in_axes
 from jaxja.algos import env_split
 from jaxja.algos.evaluation import make_evaluate
 from jaxja.algos.experts import Experts, check_fits, per_agent, put_experts
@@ -235,7 +235,7 @@ def loss_grads(model: Any, config: TrainConfig, hs: PPOSettings, params: Any,
                batch: Batch) -> tuple[Any, Metrics]:
     """Every agent's gradient of `ppo_loss` (stacked params, batch fields [A, ...])."""
     grad = jax.grad(functools.partial(ppo_loss, model, config, hs), has_aux=True)
-    obs, obs_axes = one_image(batch.obs)
+    obs, obs_axes = agents_in_axes(batch.obs)
     return jax.vmap(grad, in_axes=(0, _AGENT_AXES._replace(obs=obs_axes)))(
         params, batch._replace(obs=obs))
 
