@@ -105,10 +105,10 @@ def update_inputs(name: str, method: str) -> UpdateInputs:
                         bootstrap_gae)
 
 
-def profile(name: str, method: str, repeats: int) -> dict:
-    cfg, learner, tenv, state, after, traj, rewards, data, mb, bootstrap_gae = update_inputs(
-        name, method)
-    env, agents = learner.env, learner.agents
+def update_parts(inputs: UpdateInputs) -> dict[str, tuple[Any, tuple]]:
+    """Each part of the update, jitted, with the inputs it reads: {name: (fn, args)}."""
+    cfg, learner, tenv, state, after, traj, rewards, data, mb, bootstrap_gae = inputs
+    agents = learner.agents
     hs = settings(cfg)
     tx = ppo_optimizer(hs)
     collect = jit(functools.partial(collect_trajectory, tenv, agents, cfg.rollout_len))
@@ -116,13 +116,13 @@ def profile(name: str, method: str, repeats: int) -> dict:
     mb = mb._replace(obs=mb_obs)
     forward = jax.vmap(functools.partial(ppo_loss, agents.model, cfg, hs),
                        in_axes=(0, Batch(0, obs_axes, None, 0, 0, 0, 0, 0)))
-    grads, _ = jit(functools.partial(loss_grads, agents.model, cfg, hs))(state.params, mb)
+    grads = jax.tree.map(jnp.zeros_like, state.params)  # Adam's cost does not depend on them
 
     def adam(params, opt_state, grads):
         updates, opt_state = jax.vmap(tx.update)(grads, opt_state, params)
         return optax.apply_updates(params, updates), opt_state
 
-    parts = {
+    return {
         "rollout": (collect, (state,)),
         "bonus": (jit(functools.partial(add_bonus, cfg, hs)), (traj, state.env_steps)),
         "bootstrap + GAE": (jit(bootstrap_gae), (after, traj, rewards.rewards)),
@@ -135,7 +135,12 @@ def profile(name: str, method: str, repeats: int) -> dict:
                    (state.params, state.opt_state, data, jax.random.PRNGKey(1))),
         "update": (jit(learner.update), (state,)),
     }
-    seconds = {k: best_of(f, a, repeats) for k, (f, a) in parts.items()}
+
+
+def profile(name: str, method: str, repeats: int) -> dict:
+    inputs = update_inputs(name, method)
+    cfg, env = inputs.cfg, inputs.learner.env
+    seconds = {k: best_of(f, a, repeats) for k, (f, a) in update_parts(inputs).items()}
     steps = cfg.num_epochs * cfg.num_minibatches
     return {"config": name, "method": method, "num_envs": cfg.num_envs,
             "rollout_len": cfg.rollout_len, "gradient_steps": steps,
