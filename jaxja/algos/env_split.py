@@ -1,14 +1,15 @@
 """One seed's envs split over devices: data-parallel PPO within a seed.
 
-Every PPO update runs under `jax.shard_map` over the mesh axis "env", of size
-`TrainConfig.env_devices` = K (1 for an unsplit run, where the collectives are identities):
-every device steps its num_envs / K envs, draws its own actions and minibatches (device 0
-with the run's own key, so that K = 1 draws what an unsplit update draws; device i > 0 with
-`fold_in` of its index), and takes every gradient step with the gradients averaged over the K
-devices (`pmean`), so the parameters stay the same on all of them; all carry on with device
-0's key. Advantages are normalised per device, within its share of each minibatch (as
-data-parallel PPO does under `pmap`). The evaluation, the checkpoints and the seed axis are
-untouched: outside the update the state is one global array per leaf.
+Every PPO update runs under the named axis "env", of size `TrainConfig.env_devices` = K:
+`jax.shard_map` over the mesh's "env" axis binds it, or for K = 1 (an unsplit run) `vmap`
+over one shard (`unsplit`), where the collectives are identities. Every device steps its
+num_envs / K envs, draws its own actions and minibatches (device 0 with the run's own key, so
+that K = 1 draws what an unsplit update draws; device i > 0 with `fold_in` of its index), and
+takes every gradient step with the gradients averaged over the K devices (`pmean`), so the
+parameters stay the same on all of them; all carry on with device 0's key. Advantages are
+normalised per device, within its share of each minibatch (as data-parallel PPO does under
+`pmap`). The evaluation, the checkpoints and the seed axis are untouched: outside the update
+the state is one global array per leaf.
 
 Why: XLA:CPU runs a program's ops one after another and our updates are many small ops, so
 one seed's program keeps about 1.3 of 2 cores busy (`jaxja.run.devices`); K programs on K host
