@@ -5,7 +5,7 @@ import json
 import pathlib
 import re
 
-from jaxja.study.report import verdict_table
+from jaxja.study.report import readme_verdicts
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
@@ -16,8 +16,7 @@ def test_the_readme_verdicts_are_the_committed_studys():
     assert blocks, "the README has no verdicts table"
     for study, table in blocks:
         results = json.loads((ROOT / study / "results.json").read_text())
-        expected = verdict_table(results["claims"], results.get("missing", {}),
-                                 f"{study}/REPORT.md")
+        expected = readme_verdicts(results, f"{study}/REPORT.md")
         assert table.splitlines() == expected, f"rewrite the README's table from {study}"
 
 

@@ -7,6 +7,7 @@ import json
 import os
 import pathlib
 import platform
+import subprocess
 import time
 from typing import Any
 
@@ -36,6 +37,32 @@ def usable_cores() -> int:
     return os.cpu_count() or 1
 
 
+def code_version() -> str:
+    """The jaxja code a result comes from: the installed version, and where the package runs
+    from a git checkout its commit ('0.1.0+d7ac10f', '+dirty' with uncommitted changes)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        text = version("jaxja")
+    except PackageNotFoundError:
+        text = "(not installed)"
+    here = pathlib.Path(__file__).resolve().parent
+    root = here.parents[1]  # the checkout's root, when the package runs from one
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "--show-toplevel",
+                               "--short", "HEAD"], capture_output=True, text=True, timeout=10)
+        changes = subprocess.run(["git", "-C", str(root), "status", "--porcelain",
+                                  "--untracked-files=no", "--", "jaxja", "jaxja_envs"],
+                                 capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):  # no git here
+        return text
+    lines = head.stdout.split()
+    # an installed copy inside some other repository (a venv in a checkout) is not its commit
+    if head.returncode or len(lines) != 2 or pathlib.Path(lines[0]).resolve() != root:
+        return text
+    return f"{text}+{lines[1]}" + ("+dirty" if changes.stdout.strip() else "")
+
+
 def machine() -> dict[str, Any]:
     dev = jax.devices()[0]
     return {
@@ -55,7 +82,7 @@ def record_machine(run_dir: pathlib.Path, first_chunk: int,
     line = {"first_chunk": first_chunk, "started": time.strftime("%Y-%m-%dT%H:%M:%SZ",
                                                                   time.gmtime()),
             "cpu": m["cpu"], "cores": m["nproc"], "device": m["device"],
-            "devices": m["num_devices"], "jax": m["jax"],
+            "devices": m["num_devices"], "jax": m["jax"], "jaxja": code_version(),
             "xla_flags": os.environ.get("XLA_FLAGS", ""),
             "compiler_options": compiler.COMPILER_OPTIONS,
             **({"memory_bytes": memory_bytes} if memory_bytes is not None else {})}

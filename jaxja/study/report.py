@@ -18,14 +18,22 @@ from jaxja.study.matrix import BUDGETS, CLAIMS, Budget, RunSpec, run_specs
 from jaxja.study.stats import mean_std, per_seed
 
 
-def run_table(specs: dict[str, RunSpec], preset: str) -> list[str]:
-    """What was run: one row per run."""
-    lines = ["| run | env | method | seeds | env steps per seed | preset | settings |",
-             "|---|---|---|---|---|---|---|"]
+def run_table(specs: dict[str, RunSpec], preset: str,
+              out: pathlib.Path | None = None) -> list[str]:
+    """What was run: one row per run, with the env steps it has trained in `out`."""
+    from jaxja.study.execute import chunks_done, run_dir
+
+    lines = ["| run | env | method | seeds | env steps per seed | trained | preset | settings |",
+             "|---|---|---|---|---|---|---|---|"]
     for spec in specs.values():
         c = spec.config
         env = ", ".join(f"{k}={v}" for k, v in c.env_overrides)
+        done = chunks_done(run_dir(out, spec.name)) if out is not None else c.num_chunks
+        trained = ("all" if done >= c.num_chunks else "not started" if not done
+                   else f"{done * c.steps_per_chunk:,}")
         extra = [f"divergence={c.divergence}"] if c.method == "ja" else []
+        if c.bonus_grad_coef:
+            extra.append(f"bonus_grad_coef={c.bonus_grad_coef}, beta_max={c.beta_max}")
         if c.experts:
             extra.append(f"experts at {list(c.expert_positions(3))} from "
                          f"{pathlib.Path(c.experts).name}")
@@ -34,7 +42,8 @@ def run_table(specs: dict[str, RunSpec], preset: str) -> list[str]:
             extra += [f"{k} in {sorted({r[k] for r in spec.rows})} (one program)"
                       for k in swept]
         lines.append(f"| {spec.name} | {c.env} ({env}) | {c.method} | {spec.seeds} | "
-                     f"{c.num_chunks * c.steps_per_chunk:,} | {preset} | {'; '.join(extra)} |")
+                     f"{c.num_chunks * c.steps_per_chunk:,} | {trained} | {preset} | "
+                     f"{'; '.join(extra)} |")
     return lines
 
 
@@ -53,6 +62,14 @@ def verdict_table(claims: dict[str, dict[str, Any]], missing: dict[str, str],
     return lines
 
 
+def readme_verdicts(results: dict[str, Any], report: str) -> list[str]:
+    """A study's verdicts for another page (the README), from its results.json: the claims of
+    its budget, each linking to its section of `report`."""
+    planned = results["budget"].get("claims", CLAIMS)
+    return verdict_table(results["claims"], {c: why for c, why in results.get(
+        "missing", {}).items() if c in planned}, report)
+
+
 def write_report(out: pathlib.Path, budget: Budget, specs: dict[str, RunSpec],
                  sections: dict[str, Section], missing: dict[str, str],
                  seconds: float) -> pathlib.Path:
@@ -67,7 +84,7 @@ def write_report(out: pathlib.Path, budget: Budget, specs: dict[str, RunSpec],
         lines += [f"![{s.claim}]({f})" for f in s.figures] + [""] + s.lines
     lines += ["", "## What was run", "", f"Preset `{budget.preset}` for every run (its settings "
               "are in each run's config.json); greedy evaluation as in the paper.", ""]
-    lines += run_table(specs, budget.preset)
+    lines += run_table(specs, budget.preset, out)
     path = out / "REPORT.md"
     rundir.replace_text(path, "\n".join(lines) + "\n")  # a kill leaves the old or the new
     results = {"budget": dataclasses.asdict(budget), "seconds": seconds,
@@ -79,13 +96,17 @@ def write_report(out: pathlib.Path, budget: Budget, specs: dict[str, RunSpec],
 
 def _machine(seconds: float, budget: Budget, out: pathlib.Path,
              specs: dict[str, RunSpec]) -> str:
+    from jaxja.run.machine import code_version
+
     return (f"Written {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC by `jaxja "
-            f"reproduce --budget {budget.name}` on {platform.machine()} with "
+            f"reproduce --budget {budget.name}` (jaxja {code_version()}) on "
+            f"{platform.machine()} with "
             f"{os.cpu_count()} CPU cores ({jax.devices()[0].platform}), jax {jax.__version__}; "
             f"training and measuring took {seconds / 60:.0f} minutes in this invocation, and "
             f"the runs' chunks {_hours_text(_chunk_hours(out, specs))} (every invocation, "
             f"compilation left out); load average {os.getloadavg()[2]:.1f} over "
-            f"the 15 minutes before this was written. {_memory_text(out, specs)}"
+            f"the 15 minutes before this was written. {_code_text(out, specs)}"
+            f"{_memory_text(out, specs)}"
             "Tables of final values give mean ± standard deviation over seeds. Comparisons "
             "use rliable: the IQM of each side with its 95% stratified-bootstrap interval, "
             "and P(first > second) with its interval; a pair "
@@ -121,6 +142,24 @@ def _paper_budget() -> str:
             f"{flops / H100_FP32_FLOPS / 3600:.1f} hours on one H100 at its fp32 peak, and that "
             "time over the fraction of the peak it reaches, which was not measured "
             "(`bench/train_throughput.py --configs paper` measures it on an accelerator).")
+
+
+def _code_text(out: pathlib.Path, specs: dict[str, RunSpec]) -> str:
+    """'The runs' code: jaxja 0.1.0+abc1234 (4 runs), not recorded (2 runs). ' from
+    machines.jsonl (the code of each `train` call, recorded since 0.1.0)."""
+    from jaxja.run.machine import read_machines
+    from jaxja.study.execute import run_dir
+
+    runs: dict[str, set[str]] = {}
+    for spec in specs.values():
+        for m in read_machines(run_dir(out, spec.name)):
+            code = f"jaxja {m['jaxja']}" if "jaxja" in m else "not recorded"
+            runs.setdefault(code, set()).add(spec.name)
+    if not runs:
+        return ""
+    parts = [f"{code} ({len(names)} run{'s' if len(names) > 1 else ''})"
+             for code, names in sorted(runs.items())]
+    return f"The runs' code: {', '.join(parts)}. "
 
 
 def _memory_text(out: pathlib.Path, specs: dict[str, RunSpec]) -> str:

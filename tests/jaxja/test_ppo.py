@@ -13,7 +13,7 @@ from jaxja.algos.hparams import settings
 from jaxja.algos.learner import training_env
 from jaxja.algos.ppo import add_bonus, collect_trajectory, make_ppo
 from jaxja.config import preset
-from jaxja.run.machine import cpu_model, read_machines
+from jaxja.run.machine import code_version, cpu_model, read_machines
 from jaxja.run.rundir import RunDirError
 from jaxja.run.runner import Run
 
@@ -144,6 +144,7 @@ def test_resume_equals_uninterrupted(tmp_path):
     assert [m["first_chunk"] for m in machines] == [0, 2]
     assert machines[0]["cpu"] == cpu_model() and machines[0]["cores"] >= 1
     assert machines[0]["devices"] == jax.device_count()
+    assert machines[0]["jaxja"] == code_version()
 
 
 def test_existing_run_dir_is_refused(tmp_path):

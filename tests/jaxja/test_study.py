@@ -416,6 +416,44 @@ def test_the_report_says_how_much_memory_the_largest_program_needed(smoke):
     assert run_dir(smoke, name).is_dir()
 
 
+def test_the_report_names_the_code_that_trained_each_run(tmp_path):
+    """machines.jsonl's code per `train` call; calls from before it was recorded are said so."""
+    from jaxja.study.report import _code_text
+
+    specs = run_specs(BUDGETS["smoke"], 2)
+    lines = {"meetup-ja": ['{"first_chunk": 0, "jaxja": "0.1.0+abc1234"}',
+                           '{"first_chunk": 1, "jaxja": "0.1.0+def5678"}'],
+             "meetup-ippo": ['{"first_chunk": 0, "jaxja": "0.1.0+abc1234"}'],
+             "staghunt-ja": ['{"first_chunk": 0}']}
+    for name, text in lines.items():
+        run_dir(tmp_path, name).mkdir(parents=True)
+        (run_dir(tmp_path, name) / "machines.jsonl").write_text("\n".join(text) + "\n")
+    assert _code_text(tmp_path, specs) == ("The runs' code: jaxja 0.1.0+abc1234 (2 runs), "
+                                           "jaxja 0.1.0+def5678 (1 run), not recorded (1 run). ")
+    assert _code_text(tmp_path / "none", specs) == ""
+
+
+def test_what_was_run_says_how_far_each_run_trained(tmp_path):
+    """A partial study's table: finished runs (from checkpoints or, committed without them,
+    from metrics.csv), a run part of the way, and runs not started."""
+    from jaxja.run.rundir import append_rows
+    from jaxja.study.report import run_table
+
+    specs = {n: s for n, s in run_specs(BUDGETS["cpu"], 3).items()
+             if n in ("meetup-ja", "meetup-ippo", "mechanism-meetup-grad")}
+    spec = specs["meetup-ja"]
+    for name, chunks in (("meetup-ja", spec.config.num_chunks), ("meetup-ippo", 2)):
+        run_dir(tmp_path, name).mkdir(parents=True)
+        append_rows(run_dir(tmp_path, name) / "metrics.csv", ["seed", "chunk"],
+                    [{"seed": s, "chunk": c} for c in range(chunks) for s in range(3)], 0)
+    rows = {line.split(" | ")[0].strip("| "): line.split(" | ")
+            for line in run_table(specs, "small", tmp_path)[2:]}
+    assert rows["meetup-ja"][5] == "all"
+    assert rows["meetup-ippo"][5] == f"{2 * spec.config.steps_per_chunk:,}"
+    assert rows["mechanism-meetup-grad"][5] == "not started"
+    assert "bonus_grad_coef=0.1, beta_max=0.0" in rows["mechanism-meetup-grad"][7]
+
+
 def _dose_rows(jsd_at_one: float, seeds: int = 3) -> list[dict[str, float]]:
     """A mechanism run's rows: beta 0 and 1, each seed's JSD with a little seed noise."""
     return [{"seed": s, "beta_max": b, "chunk": c, "env_steps": 100.0 * (c + 1),
