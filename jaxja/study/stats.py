@@ -126,15 +126,20 @@ def iqm_curves(rows: list[dict[str, float]], key: str,
                reps: int = BOOTSTRAP_REPS) -> tuple[np.ndarray, np.ndarray]:
     """(env steps, [3, steps]: IQM over seeds at each evaluation point, its interval's low and
     high); the seeds' curves are cut to the steps all of them reached."""
-    metrics = rliable("metrics")
-
     curves = seed_curves(rows, key)
     n = min(len(v) for _, v in curves.values())
     steps = next(iter(curves.values()))[0][:n]
     scores = np.stack([v[:n] for _, v in curves.values()])[:, None, :]  # runs x task x steps
-    point, ci = _estimates({"x": scores}, lambda s: np.array(
-        [metrics.aggregate_iqm(s[..., j]) for j in range(s.shape[-1])]), reps)
+    point, ci = _estimates({"x": scores}, iqm_per_step, reps)
     return steps, np.stack([point["x"], ci["x"][0], ci["x"][1]])
+
+
+def iqm_per_step(scores: np.ndarray) -> np.ndarray:
+    """rliable's `aggregate_iqm` of each evaluation point of `scores` [runs, tasks, steps] in
+    one call (a call per point and resample cost most of a report's time)."""
+    from scipy.stats import trim_mean
+
+    return trim_mean(scores.reshape(-1, scores.shape[-1]), proportiontocut=0.25, axis=0)
 
 
 def ordered_verdict(signs: list[str]) -> str:

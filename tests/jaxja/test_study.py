@@ -206,6 +206,13 @@ class TestStats:
         np.testing.assert_allclose(iqm, [11.5, 21.5, 31.5])  # the middle two seeds: 1 and 2
         assert (low <= iqm).all() and (iqm <= high).all()
 
+    def test_the_iqm_of_every_step_at_once_is_rliables_per_step(self):
+        from rliable import metrics
+
+        scores = np.random.default_rng(0).normal(size=(7, 2, 5))
+        np.testing.assert_allclose(stats.iqm_per_step(scores), [
+            metrics.aggregate_iqm(scores[..., j]) for j in range(5)], rtol=1e-12)
+
     def test_ordered_verdict(self):
         """Every pair must hold; a gain not shown beyond the seeds' spread is not reproduced."""
         assert stats.ordered_verdict([">", ">"]) == stats.REPRODUCED
