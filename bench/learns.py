@@ -35,7 +35,7 @@ import sys
 import time
 from typing import Any
 
-from machine import machine  # bench/machine.py (scripts run from bench/)
+from machine import checkout_commit, machine  # bench/machine.py (scripts run from bench/)
 
 BENCH = pathlib.Path(__file__).resolve().parent
 RESULTS = BENCH / "results" / "learns.json"
@@ -120,11 +120,7 @@ def judge(task: str, out: pathlib.Path, seen: dict[int, float], bars: dict[str, 
 
 
 def commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                              text=True, cwd=BENCH, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
+    return checkout_commit() or "unknown"
 
 
 def main() -> None:

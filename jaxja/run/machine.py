@@ -46,8 +46,14 @@ def code_version() -> str:
         text = version("jaxja")
     except PackageNotFoundError:
         text = "(not installed)"
-    here = pathlib.Path(__file__).resolve().parent
-    root = here.parents[1]  # the checkout's root, when the package runs from one
+    commit = checkout_commit()
+    return f"{text}+{commit}" if commit else text
+
+
+def checkout_commit() -> str | None:
+    """The commit of the git checkout the package runs from ('d7ac10f', 'd7ac10f+dirty' with
+    uncommitted changes to the code), or None outside one."""
+    root = pathlib.Path(__file__).resolve().parents[2]  # the checkout's root, if any
     try:
         head = subprocess.run(["git", "-C", str(root), "rev-parse", "--show-toplevel",
                                "--short", "HEAD"], capture_output=True, text=True, timeout=10)
@@ -55,12 +61,12 @@ def code_version() -> str:
                                   "--untracked-files=no", "--", "jaxja", "jaxja_envs"],
                                  capture_output=True, text=True, timeout=10)
     except (OSError, subprocess.SubprocessError):  # no git here
-        return text
+        return None
     lines = head.stdout.split()
     # an installed copy inside some other repository (a venv in a checkout) is not its commit
     if head.returncode or len(lines) != 2 or pathlib.Path(lines[0]).resolve() != root:
-        return text
-    return f"{text}+{lines[1]}" + ("+dirty" if changes.stdout.strip() else "")
+        return None
+    return lines[1] + ("+dirty" if changes.stdout.strip() else "")
 
 
 def machine() -> dict[str, Any]:
