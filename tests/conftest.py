@@ -1,6 +1,8 @@
 """One persistent compilation cache for the whole suite: the xdist workers and the CLI
 subprocesses the tests start load a program another test compiled (most tests train the same
-tiny configs) instead of compiling it again."""
+tiny configs) instead of compiling it again. Every program goes in, however quick to compile:
+the env tests' small programs recur across tests (with the product's 1 s floor the env tests
+took 250 s of CPU from an empty cache, 217 s without it)."""
 
 import os
 import pathlib
@@ -10,7 +12,7 @@ import jax
 CACHE = pathlib.Path(__file__).resolve().parent.parent / ".pytest_cache" / "jax-compilation-cache"
 CACHE.mkdir(parents=True, exist_ok=True)
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(CACHE))  # for subprocesses
-os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1.0")
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
 jax.config.update("jax_persistent_cache_min_compile_time_secs",
                   float(os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"]))

@@ -3,8 +3,11 @@ process: a second `Run` of the same settings (a resume, a notebook cell run agai
 back for evaluation) reuses them instead of tracing, lowering and compiling again (about 5 s
 for the `tiny` preset, more for the larger ones).
 
-The cache is keyed on the learner's builder, the config and the sharding; learners with
-experts (their parameters live in the program) are built fresh each time. Code that changes
+The cache is keyed on the learner's builder, the sharding and the config's program settings
+(`program_config`): runs that differ only in traced settings (ja and attention, another
+learning rate) or in their length share one learner's programs, each run seeing its own config
+as `learner.config`. Learners with experts (their parameters live in the program) are built
+fresh each time. Code that changes
 what a name builds in the same process (an env registered again under its old name) calls
 `clear()` first.
 """
@@ -16,6 +19,7 @@ from typing import Any, NamedTuple
 
 import jax
 
+from jaxja.algos.hparams import get_setting, traced_settings
 from jaxja.algos.methods import make_learner
 from jaxja.config import TrainConfig
 from jaxja.config.compiler import jit
@@ -33,7 +37,19 @@ def programs(config: TrainConfig, sharding: Any, experts: Any = None) -> Program
     """The learner of `config` and its programs, with every leaf's seed axis on `sharding`."""
     if experts is not None:
         return _build(make_learner, config, sharding, experts)
-    return _cached(make_learner, config, sharding)
+    found = _cached(make_learner, program_config(config), sharding)
+    return found._replace(learner=found.learner._replace(config=config))
+
+
+def program_config(config: TrainConfig) -> TrainConfig:
+    """One config for every config that compiles the same programs: the traced settings at
+    their defaults (the chunk reads them from its inputs, `jaxja.algos.hparams`), attention as
+    ja (ja with beta_max 0), and one chunk's steps (no program reads total_steps)."""
+    method = "ja" if config.method == "attention" else config.method
+    defaults = TrainConfig()
+    traced = {name: get_setting(defaults, name) for name in traced_settings(method)}
+    return config.replace(method=method, total_steps=config.steps_per_chunk,
+                          eval_every=config.steps_per_chunk, **traced)
 
 
 def clear() -> None:

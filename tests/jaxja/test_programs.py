@@ -1,13 +1,20 @@
-"""The per-process program cache: a second run of the same settings reuses the first's
-learner and compiled programs, and trains what it trained; other settings, another builder
-(a test's patched learner) and learners with experts get programs of their own."""
+"""The per-process program cache: a second run of the same program settings reuses the
+first's learner and compiled programs, and trains what it trained; settings that shape the
+program, another builder (a test's patched learner) and learners with experts get programs of
+their own."""
 
 import csv
-from types import SimpleNamespace
+import re
+from typing import Any, NamedTuple
+
+import jax
+import pytest
 
 import jaxja.run.programs as programs_mod
+from jaxja.algos.hparams import hparams
 from jaxja.config import preset
 from jaxja.run.devices import seed_sharding
+from jaxja.run.programs import program_config
 from jaxja.run.runner import Run
 
 
@@ -21,12 +28,51 @@ def test_a_second_run_of_the_same_settings_reuses_the_programs_and_trains_the_sa
     first = Run(cfg, tmp_path / "a", num_seeds=2, progress=False)
     first.train()
     again = Run(cfg, tmp_path / "b", num_seeds=2, progress=False)
-    assert again._chunk is first._chunk and again.learner is first.learner
+    assert again._chunk is first._chunk and again.learner == first.learner
     again.train()
     assert rows(tmp_path / "a" / "metrics.csv") == rows(tmp_path / "b" / "metrics.csv")
-    other = Run(preset("tiny", env="Meetup", method="attention", total_steps=256),
+    other = Run(preset("tiny", env="Meetup", method="ja", total_steps=256, num_envs=4),
                 tmp_path / "c", num_seeds=2, progress=False)
     assert other._chunk is not first._chunk
+
+
+def test_runs_of_other_traced_settings_and_lengths_share_programs_and_keep_their_config(
+        tmp_path):
+    cfg = preset("tiny", env="Meetup", method="ja", total_steps=256)
+    first = Run(cfg, tmp_path / "a", num_seeds=2, progress=False)
+    other = cfg.replace(method="attention", lr=3e-3, total_steps=512, eval_every=130)
+    again = Run(other, tmp_path / "b", num_seeds=2, progress=False)
+    assert again._chunk is first._chunk and again._init is first._init
+    assert again.learner.config == other and first.learner.config == cfg
+    assert again.hparams["beta_max"].tolist() == [0.0, 0.0]  # attention: no bonus
+    assert again.hparams["lr"].tolist() == pytest.approx([3e-3] * 2)
+    assert again.config.num_chunks == 4
+
+
+def test_what_the_key_leaves_out_does_not_change_the_compiled_programs():
+    """The rule the cache relies on, checked on the programs themselves: a config and its
+    `program_config` lower to the same text (the traced settings enter as inputs)."""
+    cfg = preset("tiny", env="Meetup", method="attention", total_steps=512, lr=3e-3,
+                 gamma=0.9, beta_max=0.5, eval_every=130)
+    key = program_config(cfg)
+    assert (key.method, key.lr, key.total_steps, key.eval_every) == ("ja", 1e-4, 128, 128)
+    sharding = seed_sharding(1)
+
+    def texts(config):
+        found = programs_mod._build(programs_mod.make_learner, config, sharding)
+        keys = jax.random.split(jax.random.PRNGKey(0), 1)
+        state = jax.eval_shape(found.init, keys)
+        return [re.sub(r"module @\S+", "", lowered.as_text()) for lowered in
+                (found.init.lower(keys), found.chunk.lower(state, hparams(cfg, 1)))]
+
+    assert texts(cfg) == texts(key)
+    assert program_config(cfg.replace(num_envs=4)) != key  # what shapes the program stays
+
+
+class FakeLearner(NamedTuple):
+    config: Any
+    init: Any
+    chunk: Any
 
 
 def test_experts_and_another_builder_get_programs_of_their_own(monkeypatch):
@@ -34,11 +80,12 @@ def test_experts_and_another_builder_get_programs_of_their_own(monkeypatch):
 
     def builder(config, mesh=None, experts=None):
         built.append(experts)
-        return SimpleNamespace(init=lambda key: key, chunk=lambda s, hp=None: (s, {}))
+        return FakeLearner(config, lambda key: key, lambda s, hp=None: (s, {}))
 
     monkeypatch.setattr(programs_mod, "make_learner", builder)
     cfg, sharding = preset("tiny"), seed_sharding(1)
-    assert programs_mod.programs(cfg, sharding) is programs_mod.programs(cfg, sharding)
+    first, again = (programs_mod.programs(cfg, sharding) for _ in range(2))
+    assert again.chunk is first.chunk and again.learner == first.learner
     assert built == [None]  # the real builder's programs are not handed to another one
     experts = object()
     a, b = (programs_mod.programs(cfg, sharding, experts) for _ in range(2))
