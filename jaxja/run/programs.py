@@ -43,9 +43,11 @@ def programs(config: TrainConfig, sharding: Any, experts: Any = None) -> Program
 
 def program_config(config: TrainConfig) -> TrainConfig:
     """One config for every config that compiles the same programs: the traced settings at
-    their defaults (the chunk reads them from its inputs, `jaxja.algos.hparams`), attention as
-    ja (ja with beta_max 0), and one chunk's steps (no program reads total_steps)."""
-    method = "ja" if config.method == "attention" else config.method
+    their defaults (the chunk reads them from its inputs, `jaxja.algos.hparams`), ja as
+    attention (attention is ja with beta_max 0; ja's bonus gradient is a program of its own),
+    and one chunk's steps (no program reads total_steps)."""
+    method = ("attention" if config.method == "ja" and not config.bonus_grad_coef
+              else config.method)
     defaults = TrainConfig()
     traced = {name: get_setting(defaults, name) for name in traced_settings(method)}
     return config.replace(method=method, total_steps=config.steps_per_chunk,

@@ -52,10 +52,15 @@ def test_runs_of_other_traced_settings_and_lengths_share_programs_and_keep_their
 def test_what_the_key_leaves_out_does_not_change_the_compiled_programs():
     """The rule the cache relies on, checked on the programs themselves: a config and its
     `program_config` lower to the same text (the traced settings enter as inputs)."""
-    cfg = preset("tiny", env="Meetup", method="attention", total_steps=512, lr=3e-3,
+    cfg = preset("tiny", env="Meetup", method="ja", total_steps=512, lr=3e-3,
                  gamma=0.9, beta_max=0.5, eval_every=130)
     key = program_config(cfg)
-    assert (key.method, key.lr, key.total_steps, key.eval_every) == ("ja", 1e-4, 128, 128)
+    assert (key.method, key.lr, key.total_steps, key.eval_every) == ("attention", 1e-4, 128,
+                                                                      128)
+    assert program_config(cfg.replace(bonus_grad_coef=0.1)).method == "ja"
+    one_agent = preset("tiny", env="TaskList", method="attention", env_overrides={
+        "num_agents": 1})
+    assert program_config(one_agent).method == "attention"  # ja needs two agents
     sharding = seed_sharding(1)
 
     def texts(config):
