@@ -34,3 +34,17 @@ if os.environ.get("JAXJA_TEST_OPT") != "full":
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "")
                                + " --xla_backend_optimization_level=0"
                                + (" " + OLDER_EMITTERS if known else "")).strip()
+
+# The costliest modules first (longest processing time first): the xdist workers take tests in
+# this order, so the study module's 7-minute fixture and the subprocess-heavy modules start at
+# once instead of leaving one worker busy alone at the end. Measured module times with an empty
+# compilation cache, in seconds on the 2 cores: study 586, memory 160, env_split 136,
+# notebooks 133, experts 126, sweep_faults 124, reliability 123, learning 113, maddpg 112.
+COSTLIEST = ("jaxja/test_study.py", "jaxja/test_memory.py", "jaxja/test_env_split.py",
+             "test_notebooks.py", "jaxja/test_experts.py", "jaxja/test_sweep_faults.py",
+             "jaxja/test_reliability.py", "jaxja/test_learning.py", "jaxja/test_maddpg.py")
+
+
+def pytest_collection_modifyitems(session, config, items):
+    rank = {f"tests/{path}": i for i, path in enumerate(COSTLIEST)}
+    items.sort(key=lambda item: rank.get(item.nodeid.split("::")[0], len(COSTLIEST)))
