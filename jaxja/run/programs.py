@@ -19,7 +19,7 @@ from typing import Any, NamedTuple
 
 import jax
 
-from jaxja.algos.hparams import get_setting, traced_settings
+from jaxja.algos.hparams import get_setting, hparams, traced_settings
 from jaxja.algos.methods import make_learner
 from jaxja.config import TrainConfig
 from jaxja.config.compiler import jit
@@ -38,7 +38,15 @@ def programs(config: TrainConfig, sharding: Any, experts: Any = None) -> Program
     if experts is not None:
         return _build(make_learner, config, sharding, experts)
     found = _cached(make_learner, program_config(config), sharding)
-    return found._replace(learner=found.learner._replace(config=config))
+    return found._replace(learner=_as_own(found.learner, config))
+
+
+def _as_own(learner: Any, config: TrainConfig) -> Any:
+    """The shared learner with `config`'s own settings: its config, and its traced settings
+    where a caller of `update` or `chunk` passes none (the key's are defaults)."""
+    def own(fn: Any) -> Any:
+        return lambda state, hp=None: fn(state, hparams(config) if hp is None else hp)
+    return learner._replace(config=config, update=own(learner.update), chunk=own(learner.chunk))
 
 
 def program_config(config: TrainConfig) -> TrainConfig:

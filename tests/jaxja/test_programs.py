@@ -8,6 +8,7 @@ import re
 from typing import Any, NamedTuple
 
 import jax
+import numpy as np
 import pytest
 
 import jaxja.run.programs as programs_mod
@@ -28,7 +29,7 @@ def test_a_second_run_of_the_same_settings_reuses_the_programs_and_trains_the_sa
     first = Run(cfg, tmp_path / "a", num_seeds=2, progress=False)
     first.train()
     again = Run(cfg, tmp_path / "b", num_seeds=2, progress=False)
-    assert again._chunk is first._chunk and again.learner == first.learner
+    assert again._chunk is first._chunk and again.learner.agents is first.learner.agents
     again.train()
     assert rows(tmp_path / "a" / "metrics.csv") == rows(tmp_path / "b" / "metrics.csv")
     other = Run(preset("tiny", env="Meetup", method="ja", total_steps=256, num_envs=4),
@@ -78,6 +79,22 @@ class FakeLearner(NamedTuple):
     config: Any
     init: Any
     chunk: Any
+    update: Any = None
+
+
+def test_a_shared_learner_called_without_settings_uses_its_own_configs(monkeypatch):
+    def builder(config, mesh=None, experts=None):
+        return FakeLearner(config, lambda key: key, lambda s, hp=None: hp,
+                           lambda s, hp=None: hp)
+
+    monkeypatch.setattr(programs_mod, "make_learner", builder)
+    programs_mod.clear()
+    ja = preset("tiny", env="Meetup", method="ja", lr=3e-3, beta_max=0.5)
+    sharing = programs_mod.programs(ja, seed_sharding(1)).learner
+    assert sharing.chunk(None)["beta_max"] == np.float32(0.5)  # not the key's attention beta
+    assert sharing.update(None)["lr"] == np.float32(3e-3)
+    assert sharing.chunk(None, {"lr": 1.0}) == {"lr": 1.0}  # given settings pass through
+    programs_mod.clear()
 
 
 def test_experts_and_another_builder_get_programs_of_their_own(monkeypatch):
@@ -85,12 +102,13 @@ def test_experts_and_another_builder_get_programs_of_their_own(monkeypatch):
 
     def builder(config, mesh=None, experts=None):
         built.append(experts)
-        return FakeLearner(config, lambda key: key, lambda s, hp=None: (s, {}))
+        return FakeLearner(config, lambda key: key, lambda s, hp=None: (s, {}),
+                           lambda s, hp=None: (s, {}))
 
     monkeypatch.setattr(programs_mod, "make_learner", builder)
     cfg, sharding = preset("tiny"), seed_sharding(1)
     first, again = (programs_mod.programs(cfg, sharding) for _ in range(2))
-    assert again.chunk is first.chunk and again.learner == first.learner
+    assert again.chunk is first.chunk and again.learner.config == first.learner.config
     assert built == [None]  # the real builder's programs are not handed to another one
     experts = object()
     a, b = (programs_mod.programs(cfg, sharding, experts) for _ in range(2))
