@@ -99,27 +99,68 @@ def _estimates(scores: dict[str, Any], fn: Any, reps: int) -> tuple[dict, dict]:
         np.random.set_state(state)  # noqa: NPY002
 
 
-def iqm_interval(x: np.ndarray, reps: int = BOOTSTRAP_REPS) -> tuple[float, float, float]:
-    """The IQM of one number per seed, with its stratified-bootstrap interval."""
-    metrics = rliable("metrics")
+def iqm(scores: np.ndarray, axis: int | None = None) -> np.ndarray:
+    """rliable's `aggregate_iqm` (scipy's 25% `trim_mean`) over all of `scores`, or along
+    `axis`: the same partition and mean, so the same digits, without scipy's per-call
+    argument handling (a bootstrap calls it 2,000 times per interval, and that handling was
+    most of a report's time)."""
+    a = np.asarray(scores, float)
+    if axis is None:
+        a, axis = a.ravel(), 0
+    elif a.ndim > 1 and np.isnan(a).any():
+        return np.apply_along_axis(iqm, axis, a)  # as scipy: then slice by slice
+    n = a.shape[axis]
+    if n == 0:
+        return np.full(a.shape[:axis] + a.shape[axis + 1:], np.nan)[()]
+    cut = int(0.25 * n)
+    kept = [slice(None)] * a.ndim
+    kept[axis] = slice(cut, n - cut)
+    mean = np.mean(np.partition(a, (cut, n - cut - 1), axis)[tuple(kept)], axis=axis)
+    return np.where(np.isnan(a).any(axis), np.nan, mean)[()]  # scipy propagates NaN
 
+
+def improvement(x: np.ndarray, y: np.ndarray) -> float:
+    """rliable's `probability_of_improvement` of runs x tasks scores: per task the
+    Mann-Whitney U of x over y (pairs x > y, ties counting half) over the pairs, 0.5 where
+    the two are equal; averaged over tasks. Counted pairwise: the same numbers as scipy's
+    ranks, exactly, at a fraction of the cost."""
+    probs = []
+    for a, b in zip(np.asarray(x, float).T, np.asarray(y, float).T, strict=True):
+        if np.array_equal(a, b):
+            probs.append(0.5)
+        elif np.isnan(a).any() or np.isnan(b).any():
+            probs.append(np.nan)  # scipy propagates NaN
+        else:
+            above = (a[:, None] > b[None, :]).sum()
+            ties = (a[:, None] == b[None, :]).sum()
+            probs.append((above + 0.5 * ties) / (len(a) * len(b)))
+    return float(np.mean(probs))
+
+
+_IQM_INTERVALS: dict[tuple, tuple[float, float, float]] = {}
+
+
+def iqm_interval(x: np.ndarray, reps: int = BOOTSTRAP_REPS) -> tuple[float, float, float]:
+    """The IQM of one number per seed, with its stratified-bootstrap interval (the bootstrap
+    is seeded, so each distinct input is computed once per process)."""
     x = np.asarray(x, float).reshape(-1, 1)  # runs x tasks (one task)
-    point, ci = _estimates({"x": x}, lambda s: np.array([metrics.aggregate_iqm(s)]), reps)
-    return float(point["x"][0]), float(ci["x"][0, 0]), float(ci["x"][1, 0])
+    key = (x.tobytes(), reps)
+    if key not in _IQM_INTERVALS:
+        point, ci = _estimates({"x": x}, lambda s: np.array([iqm(s)]), reps)
+        _IQM_INTERVALS[key] = (float(point["x"][0]), float(ci["x"][0, 0]),
+                               float(ci["x"][1, 0]))
+    return _IQM_INTERVALS[key]
 
 
 def compare(a: np.ndarray, b: np.ndarray, reps: int = BOOTSTRAP_REPS) -> Comparison:
     """a against b: IQMs and P(a > b) with intervals; the sign from P(a > b)'s interval."""
-    metrics = rliable("metrics")
-
     a, b = (np.asarray(v, float).reshape(-1, 1) for v in (a, b))
-    point, ci = _estimates({"p": (a, b)}, lambda x, y: np.array(
-        [metrics.probability_of_improvement(x, y)]), reps)
-    improvement = (float(point["p"][0]), float(ci["p"][0, 0]), float(ci["p"][1, 0]))
-    sign = ABOVE if improvement[1] > 0.5 else BELOW if improvement[2] < 0.5 else SAME
+    point, ci = _estimates({"p": (a, b)}, lambda x, y: np.array([improvement(x, y)]), reps)
+    improvement_ = (float(point["p"][0]), float(ci["p"][0, 0]), float(ci["p"][1, 0]))
+    sign = ABOVE if improvement_[1] > 0.5 else BELOW if improvement_[2] < 0.5 else SAME
     if len(a) < 2 or len(b) < 2:
         sign = SAME  # one seed tells nothing apart
-    return Comparison(sign, iqm_interval(a, reps), iqm_interval(b, reps), improvement)
+    return Comparison(sign, iqm_interval(a, reps), iqm_interval(b, reps), improvement_)
 
 
 def iqm_curves(rows: list[dict[str, float]], key: str,
@@ -137,9 +178,7 @@ def iqm_curves(rows: list[dict[str, float]], key: str,
 def iqm_per_step(scores: np.ndarray) -> np.ndarray:
     """rliable's `aggregate_iqm` of each evaluation point of `scores` [runs, tasks, steps] in
     one call (a call per point and resample cost most of a report's time)."""
-    from scipy.stats import trim_mean
-
-    return trim_mean(scores.reshape(-1, scores.shape[-1]), proportiontocut=0.25, axis=0)
+    return iqm(scores.reshape(-1, scores.shape[-1]), axis=0)
 
 
 def ordered_verdict(signs: list[str]) -> str:

@@ -210,8 +210,33 @@ class TestStats:
         from rliable import metrics
 
         scores = np.random.default_rng(0).normal(size=(7, 2, 5))
-        np.testing.assert_allclose(stats.iqm_per_step(scores), [
-            metrics.aggregate_iqm(scores[..., j]) for j in range(5)], rtol=1e-12)
+        scores[3, 1, 2] = np.nan
+        from scipy.stats import trim_mean
+
+        got = stats.iqm_per_step(scores)
+        np.testing.assert_allclose(got, [metrics.aggregate_iqm(scores[..., j])
+                                         for j in range(5)], rtol=1e-12)  # NaN where it lacks
+        np.testing.assert_array_equal(got, trim_mean(scores.reshape(14, 5), 0.25, axis=0))
+
+    def test_the_aggregates_are_rliables_to_the_bit(self):
+        """The bootstrap's IQM and P(x > y) give rliable's (scipy's) very numbers: ties,
+        equal samples, NaN and one-run samples included, so reports keep their digits."""
+        from rliable import metrics
+
+        rng = np.random.default_rng(1)
+        for i in range(3000):
+            n, m = rng.integers(1, 11, 2)
+            if i % 2:  # few distinct values: ties
+                x, y = (rng.integers(0, 4, (k, 1)) * 0.1 for k in (n, m))
+            else:
+                x, y = rng.normal(size=(n, 1)), rng.normal(size=(m, 1))
+            if i % 5 == 0:
+                y = x.copy()
+            if i % 7 == 0:
+                x[rng.integers(n), 0] = np.nan
+            for got, want in ((stats.improvement(x, y), metrics.probability_of_improvement(x, y)),
+                              (stats.iqm(x), metrics.aggregate_iqm(x))):
+                assert got == want or (np.isnan(got) and np.isnan(want)), (x, y, got, want)
 
     def test_ordered_verdict(self):
         """Every pair must hold; a gain not shown beyond the seeds' spread is not reproduced."""
