@@ -3,6 +3,7 @@
 import functools
 
 import jax
+import jax.numpy as jnp
 
 import jaxja_envs
 
@@ -22,3 +23,37 @@ def room(*rows: str):
 def compiled(env):
     """jit once per configuration (envs are frozen dataclasses: hashable)."""
     return jit(env.reset_to), jit(env.step_in_order), jit(jax.vmap(env.reset))
+
+
+ROLLOUT_BATCH, ROLLOUT_STEPS = 4, 24
+
+
+@functools.cache
+def random_rollout(env):
+    """jit(keys[B] -> (first obs, trajectory, in_space bool[3])): B envs of vmapped AutoReset
+    steps, actions drawn from the action space. `in_space`: every observation, every final
+    observation and every action lay in its space (computed inside the program). One program
+    per configuration, shared by test_registry.py (the contract) and test_spaces.py (the
+    bounds): a compile costs 2-3 s, and there are 40 configurations."""
+    auto = jaxja_envs.AutoReset(env)
+    obs_space, act_space = env.observation_space(), env.action_space()
+    inside = jax.vmap(obs_space.contains)
+
+    def run(keys):
+        obs0, state = jax.vmap(auto.reset)(keys)
+        step_keys = jax.vmap(lambda k: jax.random.split(
+            jax.random.fold_in(k, 7), ROLLOUT_STEPS))(keys).swapaxes(0, 1)
+
+        def body(state, k):
+            actions = jax.vmap(act_space.sample)(jax.vmap(jax.random.fold_in, (0, None))(k, 1))
+            obs, state, reward, done, info = jax.vmap(auto.step)(k, state, actions)
+            ok = jnp.stack([inside(obs).all(), inside(info["final_obs"]).all(),
+                            jax.vmap(act_space.contains)(actions).all()])
+            return state, (ok, dict(obs=obs, reward=reward, done=done, actions=actions,
+                                    terminated=info["terminated"], truncated=info["truncated"],
+                                    final_obs=info["final_obs"], events=info["events"]))
+
+        _, (ok, traj) = jax.lax.scan(body, state, step_keys)
+        return obs0, traj, ok.all(0) & jnp.stack([inside(obs0).all(), True, True])
+
+    return jax.jit(run, compiler_options=FAST)

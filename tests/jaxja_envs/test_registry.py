@@ -1,16 +1,15 @@
 """The registry: every name builds, compiles and keeps the env contract; bad input is refused.
 
 Names that resolve to the same configuration (an original id that equals a paper name, ...)
-share one compiled program: one `jit` of reset plus ten vmapped AutoReset steps per distinct
-configuration, compiled once and called with several keys. A compile costs 2-5 s on the shared
-2-core machine, so the default pass compiles one configuration per class and per variant with
-code of its own (`COMPILED`, 9 of 40) and traces the others with `jax.eval_shape` (shapes and
-dtypes of the same program); all 40 are compiled and run under the `slow` marker
-(`-m "not slow"` skips them).
+share one compiled program: the random rollout of `helpers.random_rollout` (reset and
+vmapped AutoReset steps), which test_spaces.py checks the bounds on, compiled once and called
+with several keys. A compile costs 2-3 s on the shared 2-core machine, so the default pass
+compiles one configuration per class and per variant with code of its own (`COMPILED`, 9 of
+40) and traces the others with `jax.eval_shape` (shapes and dtypes of the same program); all
+40 are compiled and run under the `slow` marker (`-m "not slow"` skips them).
 """
 
 import dataclasses
-import functools
 
 import jax
 import jax.numpy as jnp
@@ -19,10 +18,10 @@ import pytest
 
 import jaxja_envs
 from jaxja_envs import constants as C
-from tests.jaxja_envs.helpers import FAST
+from tests.jaxja_envs.helpers import ROLLOUT_BATCH, ROLLOUT_STEPS, random_rollout
 
 NAMES = jaxja_envs.registered()
-BATCH, STEPS = 3, 10
+BATCH, STEPS = ROLLOUT_BATCH, ROLLOUT_STEPS
 
 
 def _groups():
@@ -44,29 +43,10 @@ COMPILED = [jaxja_envs.make(n) for n in (
 TRACED = [e for e in GROUPS if e not in COMPILED]
 
 
-@functools.cache
 def rollout(env):
-    """jit(keys[B] -> (first obs, 10-step trajectory)) of vmapped AutoReset steps with random
-    actions drawn from the keys."""
-    auto = jaxja_envs.AutoReset(env)
-
-    def run(keys):
-        obs0, state = jax.vmap(auto.reset)(keys)
-        step_keys = jax.vmap(lambda k: jax.random.split(jax.random.fold_in(k, 7), STEPS))(keys)
-
-        def body(state, k):
-            ka = jax.vmap(lambda kk: jax.random.fold_in(kk, 1))(k)
-            actions = jax.vmap(lambda kk: jax.random.randint(
-                kk, (env.num_agents,), 0, env.num_actions, jnp.int32))(ka)
-            obs, state, reward, done, info = jax.vmap(auto.step)(k, state, actions)
-            return state, dict(obs=obs, reward=reward, done=done, actions=actions,
-                               terminated=info["terminated"], truncated=info["truncated"],
-                               final_obs=info["final_obs"], events=info["events"])
-
-        _, traj = jax.lax.scan(body, state, step_keys.swapaxes(0, 1))
-        return obs0, traj
-
-    return jax.jit(run, compiler_options=FAST)
+    """jit(keys[B] -> (first obs, trajectory)): the shared random rollout."""
+    run = random_rollout(env)
+    return lambda keys: run(keys)[:2]
 
 
 def check_obs_shapes(env, obs, lead):
@@ -150,7 +130,8 @@ def test_configuration_compiles_runs_and_keeps_the_contract(env):
 
 @pytest.mark.parametrize("env", TRACED, ids=config_id)
 def test_configuration_traces_with_the_contract(env):
-    obs0, traj = jax.eval_shape(rollout(env), jax.random.split(jax.random.key(0), BATCH))
+    obs0, traj, _ = jax.eval_shape(random_rollout(env),
+                                   jax.random.split(jax.random.key(0), BATCH))
     check_traj_shapes(env, obs0, traj)
 
 

@@ -1,8 +1,9 @@
 """Spaces: every env's observation_space() and action_space() describe exactly what reset and
 step return and take (shapes, dtypes, true bounds); sampled values are accepted.
 
-Values along random rollouts: one compiled rollout (AutoReset, 4 envs x 40 steps, containment
-computed inside the program) per distinct configuration. The default pass compiles one per
+Values along random rollouts: one compiled rollout (AutoReset, 4 envs x 24 steps, containment
+computed inside the program) per distinct configuration, the one test_registry.py checks the
+contract on (`helpers.random_rollout`). The default pass compiles one per
 class and per variant with code of its own; every other registered configuration runs under
 the `slow` marker. The paper's names are also checked along whole episodes through the
 PettingZoo adapter (test_adapter_pettingzoo.py).
@@ -18,14 +19,13 @@ import pytest
 import jaxja_envs
 from jaxja_envs import constants as C
 from jaxja_envs import spaces
-from tests.jaxja_envs.helpers import FAST, room
+from tests.jaxja_envs.helpers import FAST, ROLLOUT_BATCH, random_rollout, room
 
 NAMES = jaxja_envs.registered()
 CONFIGS = list(dict.fromkeys(jaxja_envs.make(n) for n in NAMES))  # distinct, in name order
 DEFAULT = [jaxja_envs.make(n) for n in (
     "Empty", "Meetup", "ColorGather-RandomCoins", "ColorGather-RandomColors", "StagHunt-Moving",
     "TaskList-Experts")]
-BATCH, STEPS = 4, 40
 
 
 # ----- the space objects ---------------------------------------------------------------------
@@ -112,34 +112,6 @@ def test_carried_box_lies_in_the_tasklist_bounds():
 
 
 # ----- values along random rollouts -------------------------------------------------------------
-@functools.cache
-def rollout_in_space(env):
-    """jit(key -> bool[3]): every observation (and final observation) of a random AutoReset
-    rollout lies in the space; actions are drawn from the action space."""
-    auto = jaxja_envs.AutoReset(env)
-    obs_space, act_space = env.observation_space(), env.action_space()
-    inside = jax.vmap(obs_space.contains)
-
-    def run(key):
-        obs, state = jax.vmap(auto.reset)(jax.random.split(key, BATCH))
-
-        def body(carry, k):
-            state, ok = carry
-            k_act, k_step = jax.random.split(k)
-            actions = jax.vmap(act_space.sample)(jax.random.split(k_act, BATCH))
-            obs, state, _, _, info = jax.vmap(auto.step)(jax.random.split(k_step, BATCH),
-                                                         state, actions)
-            ok = ok & jnp.stack([inside(obs).all(), inside(info["final_obs"]).all(),
-                                 jax.vmap(act_space.contains)(actions).all()])
-            return (state, ok), None
-
-        ok0 = jnp.stack([inside(obs).all(), jnp.bool_(True), jnp.bool_(True)])
-        (_, ok), _ = jax.lax.scan(body, (state, ok0), jax.random.split(key, STEPS))
-        return ok
-
-    return jax.jit(run, compiler_options=FAST)
-
-
 def _names(env):
     return "/".join(n for n in NAMES if jaxja_envs.make(n) == env)[:60]
 
@@ -148,7 +120,8 @@ def _names(env):
     "env", [pytest.param(e, marks=() if e in DEFAULT else pytest.mark.slow, id=_names(e))
             for e in CONFIGS])
 def test_random_rollouts_lie_in_the_spaces(env):
-    ok = np.asarray(rollout_in_space(env)(jax.random.key(7)))
+    *_, ok = random_rollout(env)(jax.random.split(jax.random.key(7), ROLLOUT_BATCH))
+    ok = np.asarray(ok)
     assert ok.tolist() == [True, True, True], "observations, final observations, actions"
 
 
