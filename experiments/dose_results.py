@@ -20,6 +20,8 @@ STUDY = "--seeds 3 --total-steps 491520 --eval-every 40960"
 SHORT = "--seeds 3 --total-steps 245760 --eval-every 40960"
 SHARED = "--shared-keys true --own-cell-channel false --relative-coords false"
 NO_BONUS = "--method ja --beta-max 0"
+# the paper's network (appendix A) on the `small` preset's inputs and optimiser
+PAPER_NET = "--conv-filters 64 --num-heads 4 --head-dim 16 --lstm-size 64 --fc-sizes 64,64"
 # name: (the swept setting, the commit they trained at, {sweep directory: its flags})
 SWEEPS = {
     "dose-meetup": ("beta_max", "67679f0", {
@@ -37,6 +39,9 @@ SWEEPS = {
                              "--seed 5 --total-steps 245760 --eval-every 40960"}),
     "dose-staghunt": ("beta_max", "9ba7537", {
         "dose-staghunt": f"--env StagHunt --method ja --grid beta_max=0,0.01,0.1,1 {SHORT}"}),
+    "paper-net-staghunt": ("beta_max", "5aa9252", {
+        "paper-net-staghunt": f"--env StagHunt --method ja --grid beta_max=0,0.01 {SHORT} "
+                              f"{PAPER_NET}"}),
 }
 
 
