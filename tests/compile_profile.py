@@ -29,7 +29,10 @@ _seconds: collections.Counter = collections.Counter()
 
 def _listener(event: str, duration: float, **kwargs: object) -> None:
     if event in EVENTS:
-        _seconds[(_current["test"], EVENTS[event], str(kwargs.get("fun_name", "")))] += duration
+        key = (_current["test"], EVENTS[event], str(kwargs.get("fun_name", "")))
+        _seconds[key] += duration
+        if key[1] == "compile":  # a count, not seconds: the programs XLA compiled (cache misses)
+            _seconds[(key[0], "programs", key[2])] += 1
 
 
 monitoring.register_event_duration_secs_listener(_listener)
@@ -58,10 +61,12 @@ def summary(path: pathlib.Path = OUT, top: int = 20) -> str:
     for r in rows:
         totals[r["kind"]] += r["seconds"]
         by_test[r["test"]][r["kind"]] += r["seconds"]
-    lines = ["seconds over all tests: " + ", ".join(f"{k} {v:.0f}" for k, v in totals.items())]
+    lines = ["over all tests: " + ", ".join(
+        f"{k} {v:.0f}" + ("" if k == "programs" else " s") for k, v in totals.items())]
     for test, kinds in sorted(by_test.items(), key=lambda kv: -kv[1]["wall"])[:top]:
         lines.append(f"{kinds['wall']:7.1f} s  (trace {kinds['trace']:5.1f}, lower "
-                     f"{kinds['lower']:5.1f}, compile {kinds['compile']:6.1f})  {test}")
+                     f"{kinds['lower']:5.1f}, compile {kinds['compile']:6.1f} for "
+                     f"{kinds['programs']:3.0f} programs)  {test}")
     return "\n".join(lines)
 
 

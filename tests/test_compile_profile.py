@@ -15,7 +15,9 @@ def test_jax_events_are_counted_per_test_and_program(monkeypatch):
     jax.jit(lambda x: jnp.sin(x) * 3.0).lower(jnp.ones(7)).compile()
     kinds = {(k, test) for test, k, _ in compile_profile._seconds}
     assert {("trace", "t::a"), ("lower", "t::a"), ("compile", "t::a")} <= kinds
-    assert all(s >= 0 for s in compile_profile._seconds.values())
+    # the cache's saving is negative where reading the program took longer than compiling it
+    assert all(s >= 0 for (_, k, _), s in compile_profile._seconds.items() if k != "cache_saved")
+    assert compile_profile._seconds[("t::a", "programs", "jit(<lambda>)")] == 1
 
 
 def test_the_summary_adds_the_workers_rows(tmp_path):
@@ -25,5 +27,6 @@ def test_the_summary_adds_the_workers_rows(tmp_path):
     for i, row in enumerate(rows):
         (tmp_path / f"gw{i}.jsonl").write_text(json.dumps(row) + "\n")
     text = compile_profile.summary(tmp_path)
-    assert text.splitlines()[0] == "seconds over all tests: trace 4, wall 5"
+    assert text.splitlines()[0] == "over all tests: trace 4 s, wall 5 s"
     assert "5.0 s  (trace   2.0," in text.splitlines()[1] and "t::a" in text
+    assert "for   0 programs)" in text.splitlines()[1]

@@ -39,6 +39,7 @@ class Budget:
     bootstrap_reps: int = 2000  # rliable's resamples per interval
     note: str = ""  # what the report says of the budget itself
     betas: tuple[float, ...] = (0.0, 0.01, 0.1, 1.0)  # the mechanism's dose-response
+    mechanism_seeds: int | None = None  # seeds per beta there (None: the study's seeds)
     grad_coef: float = 0.1  # the mechanism's gradient arm: bonus_grad_coef, no reward bonus
     claims: tuple[str, ...] = CLAIMS  # the claims this budget answers
     methods: tuple[str, ...] = METHOD_ORDER  # the methods its comparisons train
@@ -51,6 +52,8 @@ BUDGETS = {
         eval_every=dict(meetup=128, other=128), generalisation_episodes=2,
         attention_episodes=2, cost_repeats=2, sizes=dict(ColorGather=6, TaskList=6),
         variants=1, bootstrap_reps=100, betas=(0.0, 1.0),
+        # 2 betas x 1 seed: the dose-response is the same program as its task's 2-seed ja run
+        mechanism_seeds=1,
         note="The smoke budget checks the pipeline in minutes: its runs learn nothing and its "
              "verdicts mean nothing."),
     # Every method of a comparison trains the same env steps (MADDPG too), on the tasks as
@@ -131,10 +134,11 @@ def run_specs(budget: Budget, seeds: int) -> dict[str, RunSpec]:
             steps = f"maddpg_{claim}" if method == "maddpg" else claim
             if steps in budget.steps:
                 add(f"{claim}-{method}", _config(budget, env, method, steps))
+    per_beta = budget.mechanism_seeds or seeds
     for task, env in MECHANISM_ENVS.items():  # one program: beta is a traced setting
-        rows = tuple({"seed": s, "beta_max": b} for b in budget.betas for s in range(seeds))
+        rows = tuple({"seed": s, "beta_max": b} for b in budget.betas for s in range(per_beta))
         specs[f"mechanism-{task}"] = RunSpec(f"mechanism-{task}", _config(
-            budget, env, "ja", "mechanism"), seeds, rows=rows)
+            budget, env, "ja", "mechanism"), per_beta, rows=rows)
         # the divergence descended through the attention instead (not the paper's): whether
         # the agents can attend jointly at all, and what that does to the task
         add(f"mechanism-{task}-grad", _config(budget, env, "ja", "mechanism", beta_max=0.0,

@@ -530,12 +530,26 @@ def test_the_mechanism_holds_where_a_beta_lowers_the_jsd_on_every_task(
 def test_the_mechanism_trains_one_program_per_task_over_the_budgets_betas():
     for budget in BUDGETS.values():
         specs = run_specs(budget, 3)
+        seeds = budget.mechanism_seeds or 3
         for task in ("meetup", "staghunt"):
             spec = specs[f"mechanism-{task}"]
             assert spec.config.method == "ja"
-            assert spec.lanes == 3 * len(budget.betas) and budget.betas[0] == 0
+            assert spec.lanes == seeds * len(budget.betas) and budget.betas[0] == 0
             assert sorted({(r["seed"], r["beta_max"]) for r in spec.rows}) == sorted(
-                (s, b) for s in range(3) for b in budget.betas)
+                (s, b) for s in range(seeds) for b in budget.betas)
+
+
+def test_the_smoke_dose_response_compiles_no_program_of_its_own():
+    """At the smoke budget each task's dose-response has its ja run's lanes and program
+    settings, so the study compiles it once for both."""
+    from jaxja.run.programs import program_config
+
+    smoke = BUDGETS["smoke"]
+    specs = run_specs(smoke, smoke.seeds)
+    for task in ("meetup", "staghunt"):
+        dose, ja = specs[f"mechanism-{task}"], specs[f"{task}-ja"]
+        assert dose.lanes == ja.lanes == smoke.seeds
+        assert program_config(dose.config) == program_config(ja.config)
 
 
 def test_a_study_refuses_a_mechanism_run_of_other_betas(tmp_path):
