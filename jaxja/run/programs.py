@@ -6,8 +6,9 @@ for the `tiny` preset, more for the larger ones).
 The cache is keyed on the learner's builder, the sharding and the config's program settings
 (`program_config`): runs that differ only in traced settings (ja and attention, another
 learning rate) or in their length share one learner's programs, each run seeing its own config
-as `learner.config`. Learners with experts (their parameters live in the program) are built
-fresh each time. Code that changes
+as `learner.config`. Learners with experts (their parameters live in the program) share
+programs only with runs of the same experts, to the bit (the novices of one expert, ja and
+attention, and those runs read back). Code that changes
 what a name builds in the same process (an env registered again under its old name) calls
 `clear()` first.
 """
@@ -15,9 +16,11 @@ what a name builds in the same process (an env registered again under its old na
 from __future__ import annotations
 
 import functools
+import hashlib
 from typing import Any, NamedTuple
 
 import jax
+import numpy as np
 
 from jaxja.algos.hparams import get_setting, hparams, traced_settings
 from jaxja.algos.methods import make_learner
@@ -35,10 +38,29 @@ class Programs(NamedTuple):
 
 def programs(config: TrainConfig, sharding: Any, experts: Any = None) -> Programs:
     """The learner of `config` and its programs, with every leaf's seed axis on `sharding`."""
-    if experts is not None:
-        return _build(make_learner, config, sharding, experts)
-    found = _cached(make_learner, program_config(config), sharding)
+    keyed = None if experts is None else _SameExperts(experts)
+    found = _cached(make_learner, program_config(config), sharding, keyed)
     return found._replace(learner=_as_own(found.learner, config))
+
+
+class _SameExperts:
+    """Experts as a cache key: equal when their frozen agents and parameters are equal to the
+    bit (where they came from is only for error messages, and does not enter the program)."""
+
+    def __init__(self, experts: Any) -> None:
+        self.experts = experts
+        digest = hashlib.sha256(np.asarray(experts.frozen).tobytes())
+        for leaf in jax.tree.leaves(experts.params):
+            leaf = np.asarray(leaf)
+            digest.update(f"{leaf.dtype}{leaf.shape}".encode())
+            digest.update(leaf.tobytes())
+        self.key = (str(jax.tree.structure(experts.params)), digest.hexdigest())
+
+    def __hash__(self) -> int:
+        return hash(self.key)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, _SameExperts) and self.key == other.key
 
 
 def _as_own(learner: Any, config: TrainConfig) -> Any:
@@ -76,5 +98,6 @@ def _build(build: Any, config: TrainConfig, sharding: Any, experts: Any = None) 
 
 
 @functools.lru_cache(maxsize=CACHED)
-def _cached(build: Any, config: TrainConfig, sharding: Any) -> Programs:
-    return _build(build, config, sharding)
+def _cached(build: Any, config: TrainConfig, sharding: Any,
+            experts: _SameExperts | None = None) -> Programs:
+    return _build(build, config, sharding, experts and experts.experts)

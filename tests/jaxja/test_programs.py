@@ -1,7 +1,7 @@
 """The per-process program cache: a second run of the same program settings reuses the
 first's learner and compiled programs, and trains what it trained; settings that shape the
-program, another builder (a test's patched learner) and learners with experts get programs of
-their own."""
+program, another builder (a test's patched learner) and learners with other experts get
+programs of their own."""
 
 import csv
 import re
@@ -97,7 +97,7 @@ def test_a_shared_learner_called_without_settings_uses_its_own_configs(monkeypat
     programs_mod.clear()
 
 
-def test_experts_and_another_builder_get_programs_of_their_own(monkeypatch):
+def test_experts_share_programs_only_with_the_same_experts_and_builders_never(monkeypatch):
     built = []
 
     def builder(config, mesh=None, experts=None):
@@ -110,6 +110,16 @@ def test_experts_and_another_builder_get_programs_of_their_own(monkeypatch):
     first, again = (programs_mod.programs(cfg, sharding) for _ in range(2))
     assert again.chunk is first.chunk and again.learner.config == first.learner.config
     assert built == [None]  # the real builder's programs are not handed to another one
-    experts = object()
-    a, b = (programs_mod.programs(cfg, sharding, experts) for _ in range(2))
-    assert a is not b and built == [None, experts, experts]
+    from jaxja.algos.experts import Experts
+
+    def experts(value, source="a"):
+        return Experts(np.array([True, False]), {"w": np.full((2, 3), value, np.float32)}, source)
+
+    a, b = (programs_mod.programs(cfg, sharding, experts(1.0, source)) for source in "ab")
+    assert b.chunk is a.chunk and len(built) == 2  # equal to the bit: one program
+    c = programs_mod.programs(cfg, sharding, experts(np.nextafter(np.float32(1), 2)))
+    d = programs_mod.programs(cfg, sharding, experts(1.0)._replace(frozen=np.array([0, 1],
+                                                                                   bool)))
+    assert len({id(x.chunk) for x in (a, c, d)}) == 3 and len(built) == 4
+    assert built[1].params["w"][0, 0] == 1.0 and built[1].source == "a"
+    programs_mod.clear()
