@@ -39,7 +39,7 @@ SWEEPS = {
                              "--seed 5 --total-steps 245760 --eval-every 40960"}),
     "dose-staghunt": ("beta_max", "9ba7537", {
         "dose-staghunt": f"--env StagHunt --method ja --grid beta_max=0,0.01,0.1,1 {SHORT}"}),
-    "paper-net-staghunt": ("beta_max", "5aa9252", {
+    "paper-net-staghunt": ("beta_max", "d6802d2", {
         "paper-net-staghunt": f"--env StagHunt --method ja --grid beta_max=0,0.01 {SHORT} "
                               f"{PAPER_NET}"}),
 }

@@ -2,6 +2,7 @@
 its figure, and the page of results that is written from the committed files."""
 
 import pathlib
+import re
 
 import numpy as np
 import pytest
@@ -86,6 +87,8 @@ def test_the_pages_locality_tables_are_the_committed_files():
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     text = (ROOT / "docs" / "joint-attention.md").read_text()
-    assert text.count("<!-- locality:") == 5
+    committed = sorted(p.parent.name for p in (ROOT / "docs" / "results" / "dose").glob(
+        "*/locality.json"))
+    assert sorted(re.findall(r"<!-- locality:(\S+) ", text)) == committed  # each one, once
     assert module.fill_locality(text, ROOT / "docs" / "results" / "dose") == text, (
         "rewrite them: python experiments/dose_results.py --sweeps DIR")
