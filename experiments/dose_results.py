@@ -41,7 +41,9 @@ SWEEPS = {
         "dose-staghunt": f"--env StagHunt --method ja --grid beta_max=0,0.01,0.1,1 {SHORT}"}),
     "paper-net-staghunt": ("beta_max", "d6802d2", {
         "paper-net-staghunt": f"--env StagHunt --method ja --grid beta_max=0,0.01 {SHORT} "
-                              f"{PAPER_NET}"}),
+                              f"{PAPER_NET}",
+        "paper-net-staghunt-s34": "--env StagHunt --method ja --grid beta_max=0,0.01 --seeds 2 "
+                                  f"--seed 3 --total-steps 245760 --eval-every 40960 {PAPER_NET}"}),
 }
 
 
