@@ -156,11 +156,11 @@ def compare(a: np.ndarray, b: np.ndarray, reps: int = BOOTSTRAP_REPS) -> Compari
     """a against b: IQMs and P(a > b) with intervals; the sign from P(a > b)'s interval."""
     a, b = (np.asarray(v, float).reshape(-1, 1) for v in (a, b))
     point, ci = _estimates({"p": (a, b)}, lambda x, y: np.array([improvement(x, y)]), reps)
-    improvement_ = (float(point["p"][0]), float(ci["p"][0, 0]), float(ci["p"][1, 0]))
-    sign = ABOVE if improvement_[1] > 0.5 else BELOW if improvement_[2] < 0.5 else SAME
+    p_better = (float(point["p"][0]), float(ci["p"][0, 0]), float(ci["p"][1, 0]))
+    sign = ABOVE if p_better[1] > 0.5 else BELOW if p_better[2] < 0.5 else SAME
     if len(a) < 2 or len(b) < 2:
         sign = SAME  # one seed tells nothing apart
-    return Comparison(sign, iqm_interval(a, reps), iqm_interval(b, reps), improvement_)
+    return Comparison(sign, iqm_interval(a, reps), iqm_interval(b, reps), p_better)
 
 
 def iqm_curves(rows: list[dict[str, float]], key: str,
